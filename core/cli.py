@@ -1,0 +1,86 @@
+"""Command line: ``python -m core mesh DOMAIN.(json|svg) --size S -o OUT.(json|obj|png)``.
+
+``--report`` prints the Table-1 row (v, E, θmin, θmax, αmin, αavg) and the time of each stage.
+``python -m core report MESH.json`` prints the same figures for a written mesh. On bad input the
+exit code is 2 and the error message goes to standard error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .domain import Domain
+from .errors import QuadMeshError
+from .mesh import ORIGIN_NAMES, QuadMesh
+from .pipeline import quad_mesh
+from .quality import corner_angles, quality, table_row
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m core", description="All-quad meshing of planar domains."
+    )
+    sub = p.add_subparsers(dest="command", required=True)
+    m = sub.add_parser("mesh", help="mesh a domain file")
+    m.add_argument("domain", help="domain file (.json or .svg)")
+    m.add_argument(
+        "--size", type=float, default=None, help="boundary cell size (default extent/40)"
+    )
+    m.add_argument("-o", "--output", required=True, help="output file (.json, .obj or .png)")
+    m.add_argument("--report", action="store_true", help="print the Table-1 row and stage timings")
+    m.add_argument("--repel", choices=["grid", "normal"], default="grid")
+    m.add_argument("--grading", type=int, default=1)
+    m.add_argument("--sharp-angle", type=float, default=30.0)
+    m.add_argument("--min-size", type=float, default=None)
+    m.add_argument("--max-elements", type=int, default=5_000_000)
+    r = sub.add_parser("report", help="print the Table-1 figures of a mesh JSON file")
+    r.add_argument("mesh")
+    return p
+
+
+def _print_report(mesh: QuadMesh, out) -> None:
+    q = quality(mesh)
+    print(table_row(q), file=out)
+    print(f"irregular interior vertices: {q['irregular']}", file=out)
+    if mesh.origin is not None and mesh.n_quads:
+        ang = corner_angles(mesh.corners())
+        worst = int(mesh.origin[ang.min(axis=1).argmin()])
+        print(f"worst angle made by: {ORIGIN_NAMES[worst]}", file=out)
+    if mesh.stats:
+        size_note = f"size used {mesh.size:.6g}"
+        if mesh.stats.get("refinements"):
+            size_note += (
+                f" (refined {mesh.stats['refinements']}x from {mesh.stats['size_requested']:.6g})"
+            )
+        print(size_note, file=out)
+        times = [(k[2:], v) for k, v in mesh.stats.items() if k.startswith("t_")]
+        print("timings: " + ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in times), file=out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "mesh":
+            domain = Domain.load(args.domain)
+            mesh = quad_mesh(
+                domain,
+                args.size,
+                repel=args.repel,
+                grading=args.grading,
+                sharp_angle=args.sharp_angle,
+                min_size=args.min_size,
+                max_elements=args.max_elements,
+            )
+            mesh.write(args.output)
+            if args.report:
+                _print_report(mesh, sys.stdout)
+        else:
+            _print_report(QuadMesh.from_json(args.mesh), sys.stdout)
+    except QuadMeshError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0

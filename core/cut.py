@@ -1,0 +1,756 @@
+"""Cut: intersect the repelled grid with the curves into 3–6-sided polygons (paper 2.3).
+
+Works on the level-0 cells near the curves (every cell the curves can reach after repelling).
+
+1. **Crossings.** Each moved cell side ``A → B`` is intersected with the curve segments. A curve
+   vertex counts as lying on the left of a side line when its orientation is ``≥ 0``, so a curve
+   passing exactly through a side line is counted once, and a curve that only touches a side
+   gives two crossings at one point (a zero-depth excursion, dropped in step 2).
+2. **Chords.** Along each loop, the *nodes* are its crossings and its sharp vertices (turning
+   more than ``sharp_angle``), in curve order. Between two consecutive nodes the curve lies in
+   one cell and is replaced by the straight **chord** between them, so every boundary vertex of
+   the mesh lies exactly on the input. Shallow excursions (the curve leaves a cell and returns
+   through the same side) are dropped. The cut is *resolved* when no chord deviates from its
+   curve piece by more than ``MAX_CHORD_DEVIATION``, chords in a cell do not cross, chords keep
+   clear of cell corners, and a cell holds at most one sharp vertex and no other curve; anything
+   else is a *conflict* returned to the pipeline, which refines.
+3. **Polygons.** The cell sides (split at crossings), the chords, and — around sharp vertices —
+   diagonals to cell corners that split every wedge wider than ``MAX_FEATURE_WEDGE`` form a
+   planar graph. Its faces are found with half-edges (the next half-edge is the clockwise
+   neighbour of the twin at the head vertex), all vectorised. A face inside one D cell is a
+   polygon; it is inside the domain when it lies left of a chord in curve direction (the domain
+   is left of every loop), and by a point-in-polygon test when it touches no chord.
+
+Invariant handed on: the polygons inside the domain tile it (up to chord error), each is convex
+and counter-clockwise, and two polygons sharing a side segment, chord or diagonal use the same
+two end nodes — so midpoint subdivision keyed by those nodes is conforming.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+import shapely
+
+from . import tolerances as tol
+from .geometry import closest_on_segments, cross2
+from .quadtree import Grid, pack, unpack
+
+#: Keys at or above this are nodes that are not on the doubled lattice (crossings, sharp
+#: vertices, midpoints of partial sides and chords, polygon centres).
+NONGRID = np.int64(1) << 62
+
+
+# Why a cut is not resolved at a cell size (the pipeline refines, and names the first one).
+CLOSE_CURVES = "two curve pieces are closer than the cell size"
+TIGHT_BEND = "a curve bends too tightly for the cell size"
+CROWDED_FEATURE = "sharp corners are too close to each other or to other curves"
+LOOP_IN_CELL = "a loop is smaller than a cell"
+EXCURSION = "a curve dips in and out of a cell through one side"
+NUMERIC = "the curve crossings are numerically ambiguous"
+CHORD_NEAR_CORNER = "a chord across a bend passes too close to a cell corner"
+
+
+def grid_key(ix2, iy2) -> np.ndarray:
+    """Key of a point of the doubled lattice (coordinates in units of s/2)."""
+    return pack(ix2, iy2)
+
+
+@dataclass(frozen=True)
+class Polygons:
+    """The cut polygons inside the domain as half-edges, ready for midpoint subdivision.
+
+    Each half-edge ``h`` runs ``tail[h] → head[h]`` (node keys) counter-clockwise around polygon
+    ``face[h]``; ``nxt[h]`` is the next half-edge of the same polygon; ``mid[h]`` is the key of
+    the node that subdivides its edge (shared by the twin in the neighbouring polygon).
+    ``node_keys``/``node_xy`` give positions of every key used (``(n,)``, ``(n, 2)``); a chord's
+    midpoint is placed on the curve, and ``chord_mid_keys``/``chord_mid_plain`` give the straight
+    midpoints to fall back on where the curved one would make a quad non-convex.
+    ``face_cut (n_faces,)`` tells which polygons touch a chord (cut) rather than being a whole
+    deformed cell. ``d_cells`` are the packed keys of the level-0 cells meshed by subdivision (D);
+    ``conflicts`` lists ``(reason, (c, 2) positions)`` where the cut is not resolved at this
+    cell size (empty when it is); ``retry_segments (r, 2, 2)`` are chords that pass too close to
+    a cell corner: repelling the corners from them too, at the same size, usually resolves it.
+    """
+
+    tail: np.ndarray
+    head: np.ndarray
+    nxt: np.ndarray
+    face: np.ndarray
+    mid: np.ndarray
+    n_faces: int
+    face_cut: np.ndarray
+    node_keys: np.ndarray
+    node_xy: np.ndarray
+    chord_mid_keys: np.ndarray
+    chord_mid_plain: np.ndarray
+    d_cells: np.ndarray
+    conflicts: list
+    retry_segments: np.ndarray
+
+
+def _side_arrays(cells: np.ndarray):
+    """Unique sides of level-0 ``cells (k,2)``: key, endpoint lattice coords, left/right cells.
+
+    Horizontal side h(i,j) runs (i,j)→(i+1,j); its left cell is (i,j), its right (i,j-1).
+    Vertical side v(i,j) runs (i,j)→(i,j+1); its left cell is (i-1,j), its right (i,j).
+    The side key is the doubled-lattice key of its midpoint.
+    """
+    i, j = cells[:, 0], cells[:, 1]
+    hi = np.concatenate([i, i])
+    hj = np.concatenate([j, j + 1])
+    vi = np.concatenate([i, i + 1])
+    vj = np.concatenate([j, j])
+    hkey = np.unique(grid_key(2 * hi + 1, 2 * hj))
+    vkey = np.unique(grid_key(2 * vi, 2 * vj + 1))
+    hx2, hy2 = unpack(hkey)
+    vx2, vy2 = unpack(vkey)
+    hi, hj = (hx2 - 1) // 2, hy2 // 2
+    vi, vj = vx2 // 2, (vy2 - 1) // 2
+    key = np.concatenate([hkey, vkey])
+    a = np.concatenate([np.column_stack([hi, hj]), np.column_stack([vi, vj])])
+    b = np.concatenate([np.column_stack([hi + 1, hj]), np.column_stack([vi, vj + 1])])
+    left = np.concatenate([np.column_stack([hi, hj]), np.column_stack([vi - 1, vj])])
+    right = np.concatenate([np.column_stack([hi, hj - 1]), np.column_stack([vi, vj])])
+    return key, a, b, left, right
+
+
+def _orient(a, b, p):
+    return cross2(b - a, p - a)
+
+
+def cut(
+    grid: Grid,
+    cells: np.ndarray,
+    moved_keys: np.ndarray,
+    moved_xy: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    loop_id: np.ndarray,
+    sharp: np.ndarray,
+    tree: shapely.STRtree,
+    inside_test,
+) -> Polygons:
+    """Cut the level-0 ``cells (k, 2)`` near the curves; see the module docstring.
+
+    ``moved_keys``/``moved_xy`` are the repelled lattice corners (packed lattice keys in finest
+    units); ``starts``/``ends``/``loop_id`` the loop segments in curve order (segment k starts
+    at curve vertex k); ``sharp (m,) bool`` marks sharp curve vertices; ``inside_test(xy)``
+    returns a bool array telling which points are inside the meshed area.
+    """
+    s = grid.size
+    conflicts: list[tuple] = []
+    retry = np.zeros((0, 2, 2))
+
+    def corner_xy(c: np.ndarray) -> np.ndarray:
+        xy = grid.xy(c[:, 0], c[:, 1])
+        if len(moved_keys):
+            k = pack(c[:, 0], c[:, 1])
+            pos = np.searchsorted(moved_keys, k)
+            pos = np.minimum(pos, len(moved_keys) - 1)
+            hit = moved_keys[pos] == k
+            xy[hit] = moved_xy[pos[hit]]
+        return xy
+
+    order = np.argsort(moved_keys)
+    moved_keys, moved_xy = moved_keys[order], moved_xy[order]
+
+    side_key, side_a, side_b, side_left, side_right = _side_arrays(cells)
+    a_xy, b_xy = corner_xy(side_a), corner_xy(side_b)
+
+    # ---- 1. crossings -------------------------------------------------------------------
+    lines = shapely.linestrings(np.stack([a_xy, b_xy], axis=1))
+    si, gj = tree.query(lines, predicate="intersects")
+    si, gj = si.astype(np.int64), gj.astype(np.int64)
+    A, B = a_xy[si], b_xy[si]
+    P, Q = starts[gj], ends[gj]
+    oP, oQ = _orient(A, B, P), _orient(A, B, Q)
+    lp, lq = oP >= 0, oQ >= 0
+    oA, oB = _orient(P, Q, A), _orient(P, Q, B)
+    hit = (lp != lq) & (np.sign(oA) != np.sign(oB)) & (oA != 0) & (oB != 0)
+    si, gj, oP, oQ, A, B, P, Q = si[hit], gj[hit], oP[hit], oQ[hit], A[hit], B[hit], P[hit], Q[hit]
+    u = oP / (oP - oQ)
+    cx = P + u[:, None] * (Q - P)
+    e = B - A
+    t = np.einsum("ij,ij->i", cx - A, e) / np.einsum("ij,ij->i", e, e)
+    enters_left = cross2(e, Q - P) > 0
+    entered = np.where(enters_left[:, None], side_left[si], side_right[si])
+    exited = np.where(enters_left[:, None], side_right[si], side_left[si])
+
+    # ---- 2. nodes along each loop: crossings and sharp vertices, in curve order -----------
+    sharp_idx = np.flatnonzero(sharp)
+    n_cross = len(si)
+    nodes = _Nodes(
+        param=np.concatenate([gj + u, sharp_idx.astype(np.float64)]),
+        loop=np.concatenate([loop_id[gj], loop_id[sharp_idx]]),
+        is_cross=np.concatenate([np.ones(n_cross, bool), np.zeros(len(sharp_idx), bool)]),
+        xy=np.concatenate([cx, starts[sharp_idx]]),
+        side=np.concatenate([si, np.full(len(sharp_idx), -1)]),
+        t=np.concatenate([t, np.zeros(len(sharp_idx))]),
+        entered=np.concatenate([entered, np.zeros((len(sharp_idx), 2), np.int64)]),
+        exited=np.concatenate([exited, np.zeros((len(sharp_idx), 2), np.int64)]),
+    )
+    nodes = nodes.take(np.lexsort((nodes.param, nodes.loop)))
+
+    n_loops = int(loop_id.max()) + 1
+    loop_first_seg = np.searchsorted(loop_id, np.arange(n_loops))
+    crossings_per_loop = np.bincount(nodes.loop[nodes.is_cross], minlength=n_loops)
+    for lp_i in np.flatnonzero(crossings_per_loop == 0):
+        conflicts.append((LOOP_IN_CELL, starts[loop_first_seg[lp_i]][None, :]))
+    nodes = nodes.take(crossings_per_loop[nodes.loop] > 0)
+
+    # Drop shallow same-side excursions, repeatedly (dropping one pair can expose another).
+    seg_counts = np.bincount(loop_id, minlength=n_loops)
+    for _ in range(64):
+        nxt = _cyclic_next(nodes.loop)
+        same = (
+            nodes.is_cross
+            & nodes.is_cross[nxt]
+            & (nodes.side == nodes.side[nxt])
+            & (np.arange(len(nxt)) != nxt)
+        )
+        if not same.any():
+            break
+        idx = np.flatnonzero(same)
+        depth = _excursion_depth(idx, nxt, nodes, starts, loop_first_seg, seg_counts, a_xy, b_xy)
+        shallow = depth <= tol.MAX_DROPPED_EXCURSION * s
+        if not shallow.any():
+            conflicts.append((EXCURSION, nodes.xy[idx[~shallow]]))
+            break
+        # Drop non-overlapping pairs only (a node may start one pair and end another).
+        drop = np.zeros(len(nxt), bool)
+        for k in idx[shallow]:
+            if not drop[k] and not drop[nxt[k]]:
+                drop[k] = drop[nxt[k]] = True
+        nodes = nodes.take(~drop)
+        counts = np.bincount(nodes.loop[nodes.is_cross], minlength=n_loops)
+        for lp_i in np.flatnonzero((counts == 0) & (crossings_per_loop > 0)):
+            conflicts.append((LOOP_IN_CELL, starts[loop_first_seg[lp_i]][None, :]))
+        nodes = nodes.take(counts[nodes.loop] > 0)
+        crossings_per_loop = counts
+
+    node_param, node_loop, node_is_cross, node_xy = (
+        nodes.param,
+        nodes.loop,
+        nodes.is_cross,
+        nodes.xy,
+    )
+    node_side, node_t, node_entered, node_exited = nodes.side, nodes.t, nodes.entered, nodes.exited
+    n_nodes = len(node_param)
+    nxt = _cyclic_next(node_loop)
+    # The cell the curve is in after each node: the cell entered at the last crossing.
+    last_cross = np.where(node_is_cross, np.arange(n_nodes), -1)
+    cell_after = _forward_fill_cyclic(last_cross, node_loop, node_is_cross)
+    node_cell = node_entered[cell_after]
+    # Consistency: a crossing leaves the cell the curve was in.
+    prev = np.empty(n_nodes, np.int64)
+    prev[nxt] = np.arange(n_nodes)
+    bad = node_is_cross & np.any(node_exited != node_cell[prev], axis=1)
+    if bad.any():
+        conflicts.append((NUMERIC, node_xy[bad]))
+
+    # ---- chords: node → next node --------------------------------------------------------
+    ch_a, ch_b = np.arange(n_nodes), nxt
+    ch_cell = node_cell
+    ch_cell_key = pack(ch_cell[:, 0], ch_cell[:, 1])
+    pa, pb = node_xy[ch_a], node_xy[ch_b]
+
+    # Deviation of the curve from its chords.
+    dev_conf = _chord_deviation(
+        node_param,
+        node_loop,
+        ch_a,
+        ch_b,
+        pa,
+        pb,
+        starts,
+        loop_id,
+        loop_first_seg,
+        seg_counts,
+        sharp,
+        s,
+    )
+    if len(dev_conf):
+        conflicts.append((TIGHT_BEND, dev_conf))
+
+    # Chords in one cell must not cross.
+    if n_nodes:
+        chord_lines = shapely.linestrings(np.stack([pa, pb], axis=1))
+        ctree = shapely.STRtree(chord_lines)
+        x1, x2 = ctree.query(chord_lines, predicate="intersects")
+        m = (x1 < x2) & (ch_cell_key[x1] == ch_cell_key[x2])
+        x1, x2 = x1[m], x2[m]
+        share = (ch_b[x1] == ch_a[x2]) | (ch_a[x1] == ch_b[x2])
+        x1 = x1[~share]
+        if len(x1):
+            conflicts.append((CLOSE_CURVES, (pa[x1] + pb[x1]) / 2))
+
+    # Chords keep clear of their cell's corners.
+    cc = ch_cell
+    corners = np.stack(
+        [
+            corner_xy(cc),
+            corner_xy(cc + [1, 0]),
+            corner_xy(cc + [1, 1]),
+            corner_xy(cc + [0, 1]),
+        ],
+        axis=1,
+    )
+    if n_nodes:
+        _, dist, _ = closest_on_segments(
+            corners.reshape(-1, 2), np.repeat(pa, 4, axis=0), np.repeat(pb, 4, axis=0)
+        )
+        # A chord from a sharp vertex may come as close to a corner as the corner may come to
+        # the curve there (repelling relaxes clearance inside acute corners).
+        at_feature = ~node_is_cross[ch_a] | ~node_is_cross[ch_b]
+        limit = np.where(at_feature, tol.MIN_CORNER_CLEARANCE_AT_FEATURE, tol.MIN_CORNER_CHORD)
+        close = dist.reshape(-1, 4).min(axis=1) < limit * s * (1.0 - 1e-9)
+        if close.any():
+            conflicts.append((CHORD_NEAR_CORNER, (pa[close] + pb[close]) / 2))
+            retry = np.stack([pa[close], pb[close]], axis=1)
+
+    # Sharp vertices: one per cell, alone with their two chords, clear of the cell sides.
+    sharp_nodes = np.flatnonzero(~node_is_cross)
+    diag_tail, diag_head_corner, diag_cell = [], [], []
+    if len(sharp_nodes):
+        sk = ch_cell_key[sharp_nodes]
+        uniq, cnt = np.unique(sk, return_counts=True)
+        chords_per_cell = dict(zip(*np.unique(ch_cell_key, return_counts=True)))
+        for v in sharp_nodes:
+            key = ch_cell_key[v]
+            c = node_cell[v]
+            quad = corners[v]
+            vxy = node_xy[v]
+            if cnt[np.searchsorted(uniq, key)] > 1 or chords_per_cell.get(key, 0) != 2:
+                conflicts.append((CROWDED_FEATURE, vxy[None, :]))
+                continue
+            dside = min(_point_line_distance(vxy, quad[k], quad[(k + 1) % 4]) for k in range(4))
+            if dside < tol.MIN_FEATURE_CLEARANCE * s:
+                conflicts.append((CROWDED_FEATURE, vxy[None, :]))
+                continue
+            for corner in _wedge_diagonals(vxy, node_xy[prev[v]], node_xy[nxt[v]], quad):
+                diag_tail.append(v)
+                diag_head_corner.append(c + np.array([[0, 0], [1, 0], [1, 1], [0, 1]])[corner])
+                diag_cell.append(key)
+
+    if conflicts:
+        return _failed(conflicts, retry)
+
+    # ---- 3. planar graph of D-cell sides, chords and diagonals --------------------------
+    d_from_moved = np.zeros(0, np.int64)
+    if len(moved_keys):
+        mx, my = unpack(moved_keys)
+        d_from_moved = np.concatenate([pack(mx - dx, my - dy) for dx in (0, 1) for dy in (0, 1)])
+    d_cells = np.unique(np.concatenate([ch_cell_key, d_from_moved]))
+    assert np.isin(d_cells, pack(cells[:, 0], cells[:, 1])).all(), "a deformed cell was not cut"
+
+    left_key = pack(side_left[:, 0], side_left[:, 1])
+    right_key = pack(side_right[:, 0], side_right[:, 1])
+    side_is_d = np.isin(left_key, d_cells) | np.isin(right_key, d_cells)
+    dsides = np.flatnonzero(side_is_d)
+
+    node_key = NONGRID + np.arange(n_nodes, dtype=np.int64)
+    a_key = grid_key(2 * side_a[:, 0], 2 * side_a[:, 1])
+    b_key = grid_key(2 * side_b[:, 0], 2 * side_b[:, 1])
+
+    # Crossings on D sides, sorted along each side.
+    cross_nodes = np.flatnonzero(node_is_cross)
+    cs = node_side[cross_nodes]
+    on_d = side_is_d[cs]
+    cross_nodes, cs = cross_nodes[on_d], cs[on_d]
+    o = np.lexsort((node_t[cross_nodes], cs))
+    cross_nodes, cs = cross_nodes[o], cs[o]
+    first_on_side = np.ones(len(cs), bool)
+    first_on_side[1:] = cs[1:] != cs[:-1]
+    last_on_side = np.ones(len(cs), bool)
+    last_on_side[:-1] = cs[1:] != cs[:-1]
+    crossed = np.zeros(len(side_key), bool)
+    crossed[cs] = True
+    whole = dsides[~crossed[dsides]]
+
+    # Side edges: whole sides; corner A → first crossing; crossing → crossing; last → B.
+    inner = np.flatnonzero(~last_on_side)
+    e_tail = np.concatenate(
+        [
+            a_key[whole],
+            a_key[cs[first_on_side]],
+            node_key[cross_nodes[inner]],
+            node_key[cross_nodes[last_on_side]],
+        ]
+    )
+    e_head = np.concatenate(
+        [
+            b_key[whole],
+            node_key[cross_nodes[first_on_side]],
+            node_key[cross_nodes[inner + 1]],
+            b_key[cs[last_on_side]],
+        ]
+    )
+    e_side = np.concatenate([whole, cs[first_on_side], cs[inner], cs[last_on_side]])
+    n_side_edges = len(e_tail)
+    # Midpoint keys: a whole side's midpoint is on the doubled lattice (shared with the
+    # templates of an uncut neighbour); partial sides, chords and diagonals get new keys.
+    n_whole = len(whole)
+    mid_key_side = np.concatenate(
+        [side_key[whole], NONGRID + n_nodes + np.arange(n_side_edges - n_whole, dtype=np.int64)]
+    )
+    next_free = n_nodes + (n_side_edges - n_whole)
+
+    lk = np.where(np.isin(left_key, d_cells), left_key, -1)
+    rk = np.where(np.isin(right_key, d_cells), right_key, -1)
+
+    n_ch = n_nodes
+    ch_mid_key = NONGRID + next_free + np.arange(n_ch, dtype=np.int64)
+    next_free += n_ch
+    n_diag = len(diag_tail)
+    if n_diag:
+        dt = np.asarray(diag_tail)
+        dc = np.asarray(diag_head_corner)
+        diag_t_key = node_key[dt]
+        diag_h_key = grid_key(2 * dc[:, 0], 2 * dc[:, 1])
+        diag_c_key = np.asarray(diag_cell, dtype=np.int64)
+    else:
+        diag_t_key = diag_h_key = diag_c_key = np.zeros(0, np.int64)
+    diag_mid_key = NONGRID + next_free + np.arange(n_diag, dtype=np.int64)
+    next_free += n_diag
+
+    # Half-edges: forward then backward of each edge.
+    # kind: 0 side, 1 chord forward (curve direction), 2 chord backward, 3 diagonal.
+    h_tail = np.concatenate(
+        [e_tail, e_head, node_key[ch_a], node_key[ch_b], diag_t_key, diag_h_key]
+    )
+    h_head = np.concatenate(
+        [e_head, e_tail, node_key[ch_b], node_key[ch_a], diag_h_key, diag_t_key]
+    )
+    h_left = np.concatenate(
+        [lk[e_side], rk[e_side], ch_cell_key, ch_cell_key, diag_c_key, diag_c_key]
+    )
+    h_kind = np.concatenate(
+        [
+            np.zeros(2 * n_side_edges, np.int8),
+            np.ones(n_ch, np.int8),
+            np.full(n_ch, 2, np.int8),
+            np.full(2 * n_diag, 3, np.int8),
+        ]
+    )
+    h_mid = np.concatenate(
+        [mid_key_side, mid_key_side, ch_mid_key, ch_mid_key, diag_mid_key, diag_mid_key]
+    )
+    n_half = len(h_tail)
+    n_e = n_half // 2
+    # Twins: forward k ↔ backward k within each block.
+    blocks = [n_side_edges, n_ch, n_diag]
+    twin = np.empty(n_half, np.int64)
+    off = 0
+    for nb in blocks:
+        f = np.arange(off, off + nb)
+        twin[f] = f + nb
+        twin[f + nb] = f
+        off += 2 * nb
+    assert off == n_half and n_e * 2 == n_half
+
+    # Node positions for every key used so far.
+    all_keys = np.concatenate([a_key, b_key, node_key])
+    all_xy = np.concatenate([a_xy, b_xy, node_xy])
+    if n_diag:
+        all_keys = np.concatenate([all_keys, diag_h_key])
+        all_xy = np.concatenate([all_xy, corner_xy(dc)])
+    uk, ui = np.unique(all_keys, return_index=True)
+    uxy = all_xy[ui]
+
+    def pos(keys):
+        return uxy[np.searchsorted(uk, keys)]
+
+    tail_xy, head_xy = pos(h_tail), pos(h_head)
+    d = head_xy - tail_xy
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    tail_id = np.searchsorted(uk, h_tail)
+    o = np.lexsort((ang, tail_id))
+    rank = np.empty(n_half, np.int64)
+    rank[o] = np.arange(n_half)
+    starts_at = np.searchsorted(tail_id[o], np.arange(len(uk)))
+    ends_at = np.searchsorted(tail_id[o], np.arange(len(uk)), side="right")
+    # next(h) = outgoing half-edge at head(h) just clockwise of twin(h).
+    tw = twin
+    r = rank[tw]
+    v = tail_id[tw]
+    prev_r = np.where(r > starts_at[v], r - 1, ends_at[v] - 1)
+    nxt_h = o[prev_r]
+
+    face = _cycle_labels(nxt_h)
+    # Faces inside one D cell: every half-edge has the same D left cell.
+    fmin = np.full(n_half, np.iinfo(np.int64).max)
+    fmax = np.full(n_half, np.iinfo(np.int64).min)
+    np.minimum.at(fmin, face, h_left)
+    np.maximum.at(fmax, face, h_left)
+    piece = (fmin[face] >= 0) & (fmin[face] == fmax[face])
+    fwd = np.zeros(n_half, bool)
+    bwd = np.zeros(n_half, bool)
+    np.logical_or.at(fwd, face, h_kind == 1)
+    np.logical_or.at(bwd, face, h_kind == 2)
+    contradictory = piece & fwd[face] & bwd[face]
+    if contradictory.any():
+        return _failed([(CLOSE_CURVES, tail_xy[contradictory])])
+
+    # Faces with no chord: point-in-polygon at the vertex average.
+    cnt = np.bincount(face, minlength=n_half).astype(np.float64)
+    cen = (
+        np.column_stack(
+            [
+                np.bincount(face, tail_xy[:, 0], minlength=n_half),
+                np.bincount(face, tail_xy[:, 1], minlength=n_half),
+            ]
+        )
+        / np.maximum(cnt, 1.0)[:, None]
+    )
+    piece_face = np.zeros(n_half, bool)
+    piece_face[face[piece]] = True
+    chordless = np.flatnonzero(piece_face & ~fwd & ~bwd)
+    inside_face = fwd.copy()
+    if len(chordless):
+        inside_face[chordless] = inside_test(cen[chordless])
+    keep = piece & inside_face[face]
+
+    # Convexity of each kept polygon (a reflex corner means an unresolved feature).
+    turn = cross2(head_xy - tail_xy, pos(h_head[nxt_h]) - head_xy)
+    reflex = keep & (turn <= 0)
+    if reflex.any():
+        return _failed([(CROWDED_FEATURE, head_xy[reflex])])
+
+    kept = np.flatnonzero(keep)
+    new_index = np.full(n_half, -1, np.int64)
+    new_index[kept] = np.arange(len(kept))
+    fids, f_compact = np.unique(face[kept], return_inverse=True)
+
+    # Midpoint positions: sides and diagonals at the edge middle; chords on the curve.
+    mid_keys = np.concatenate([mid_key_side, ch_mid_key, diag_mid_key])
+    e_first = np.concatenate(
+        [
+            np.arange(n_side_edges),
+            2 * n_side_edges + np.arange(n_ch),
+            2 * n_side_edges + 2 * n_ch + np.arange(n_diag),
+        ]
+    )
+    mid_xy = (tail_xy[e_first] + head_xy[e_first]) / 2
+    chord_plain = mid_xy[n_side_edges : n_side_edges + n_ch].copy()
+    if n_ch:
+        mid_xy[n_side_edges : n_side_edges + n_ch] = _chord_midpoints_on_curve(
+            node_param, node_loop, ch_a, ch_b, pa, pb, starts, ends, loop_first_seg, seg_counts
+        )
+    return Polygons(
+        tail=h_tail[kept],
+        head=h_head[kept],
+        nxt=new_index[nxt_h[kept]],
+        face=f_compact,
+        mid=h_mid[kept],
+        n_faces=len(fids),
+        face_cut=fwd[fids],
+        node_keys=np.concatenate([uk, mid_keys]),
+        node_xy=np.concatenate([uxy, mid_xy]),
+        chord_mid_keys=ch_mid_key,
+        chord_mid_plain=chord_plain,
+        d_cells=d_cells,
+        conflicts=[],
+        retry_segments=np.zeros((0, 2, 2)),
+    )
+
+
+@dataclass(frozen=True)
+class _Nodes:
+    """The nodes of the loops (crossings and sharp vertices), parallel ``(n,)`` arrays.
+
+    ``param`` is the curve parameter (segment index + fraction), ``side`` the crossed side (-1
+    for a sharp vertex), ``t`` the position along it, ``entered``/``exited`` the ``(n, 2)``
+    cells the curve enters and leaves there.
+    """
+
+    param: np.ndarray
+    loop: np.ndarray
+    is_cross: np.ndarray
+    xy: np.ndarray
+    side: np.ndarray
+    t: np.ndarray
+    entered: np.ndarray
+    exited: np.ndarray
+
+    def take(self, index) -> _Nodes:
+        """The same selection (a mask or an order) of every array."""
+        return _Nodes(*(getattr(self, f.name)[index] for f in fields(self)))
+
+
+def _failed(conflicts: list, retry: np.ndarray | None = None) -> Polygons:
+    z = np.zeros(0, np.int64)
+    retry = np.zeros((0, 2, 2)) if retry is None else retry
+    return Polygons(
+        z,
+        z,
+        z,
+        z,
+        z,
+        0,
+        np.zeros(0, bool),
+        z,
+        np.zeros((0, 2)),
+        z,
+        np.zeros((0, 2)),
+        z,
+        conflicts,
+        retry,
+    )
+
+
+def _cyclic_next(loop: np.ndarray) -> np.ndarray:
+    """Index of the next node of the same loop, wrapping (nodes sorted by loop, then param)."""
+    n = len(loop)
+    idx = np.arange(n)
+    nxt = idx + 1
+    if n == 0:
+        return nxt
+    last = np.ones(n, bool)
+    last[:-1] = loop[1:] != loop[:-1]
+    first_of = np.searchsorted(loop, loop)
+    nxt[last] = first_of[last]
+    return nxt
+
+
+def _forward_fill_cyclic(last_cross, loop, is_cross):
+    """For each node, the index of the last crossing at or before it in its loop (cyclic).
+
+    Nodes are sorted by loop; every loop kept here has at least one crossing.
+    """
+    if len(loop) == 0:
+        return last_cross
+    filled = np.maximum.accumulate(last_cross)
+    first_of = np.searchsorted(loop, loop)
+    loop_last = np.full(int(loop.max()) + 1, -1)
+    cidx = np.flatnonzero(is_cross)
+    np.maximum.at(loop_last, loop[cidx], cidx)
+    # Before a loop's first crossing the curve is still in the cell of its last crossing.
+    return np.where(filled < first_of, loop_last[loop], filled)
+
+
+def _curve_vertex_range(pa_param, pb_param, loop_count):
+    """Curve vertex indices strictly between two node params, as (start, count) (cyclic)."""
+    lo = np.floor(pa_param).astype(np.int64) + 1
+    hi = np.ceil(pb_param).astype(np.int64) - 1  # inclusive
+    span = hi - lo + 1
+    wrap = pb_param <= pa_param
+    span = np.where(wrap, span + loop_count, span)
+    return lo, np.maximum(span, 0)
+
+
+def _expand(lo, count, loop_first, loop_count):
+    """Flatten ranges of cyclic curve vertex indices; returns (owner, vertex index)."""
+    owner = np.repeat(np.arange(len(lo)), count)
+    off = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    rel = lo[owner] - loop_first[owner] + off
+    vid = loop_first[owner] + rel % loop_count[owner]
+    return owner, vid
+
+
+def _excursion_depth(idx, nxt, nodes, starts, loop_first_seg, seg_counts, a_xy, b_xy):
+    """How far the curve goes from the side it leaves and re-enters between nodes idx → nxt."""
+    param, loop, side = nodes.param, nodes.loop, nodes.side
+    first = loop_first_seg[loop[idx]]
+    count = seg_counts[loop[idx]]
+    lo, span = _curve_vertex_range(param[idx], param[nxt[idx]], count)
+    owner, vid = _expand(lo, span, first, count)
+    depth = np.zeros(len(idx))
+    if len(owner):
+        sd = side[idx][owner]
+        a, b = a_xy[sd], b_xy[sd]
+        e = b - a
+        dist = np.abs(cross2(e, starts[vid] - a)) / np.linalg.norm(e, axis=1)
+        np.maximum.at(depth, owner, dist)
+    return depth
+
+
+def _chord_deviation(
+    param, loop, ch_a, ch_b, pa, pb, starts, loop_id, loop_first_seg, seg_counts, sharp, s
+):
+    if len(ch_a) == 0:
+        return np.zeros((0, 2))
+    first = loop_first_seg[loop[ch_a]]
+    count = seg_counts[loop[ch_a]]
+    lo, span = _curve_vertex_range(param[ch_a], param[ch_b], count)
+    owner, vid = _expand(lo, span, first, count)
+    if len(owner) == 0:
+        return np.zeros((0, 2))
+    _, dist, _ = closest_on_segments(starts[vid], pa[owner], pb[owner])
+    worst = np.zeros(len(ch_a))
+    np.maximum.at(worst, owner, dist)
+    bad = worst > tol.MAX_CHORD_DEVIATION * s
+    return ((pa[bad] + pb[bad]) / 2).reshape(-1, 2)
+
+
+def _chord_midpoints_on_curve(
+    param, loop, ch_a, ch_b, pa, pb, starts, ends, loop_first_seg, seg_counts
+):
+    """The curve point closest to each chord's middle, searched on the chord's own curve piece."""
+    mid = (pa + pb) / 2
+    first = loop_first_seg[loop[ch_a]]
+    count = seg_counts[loop[ch_a]]
+    lo = np.floor(param[ch_a]).astype(np.int64)
+    hi = np.floor(param[ch_b]).astype(np.int64)
+    span = hi - lo + 1
+    span = np.where(param[ch_b] <= param[ch_a], span + count, span)
+    owner, sid = _expand(lo, span, first, count)
+    q, dist, _ = closest_on_segments(mid[owner], starts[sid], ends[sid])
+    best = np.full(len(ch_a), np.inf)
+    np.minimum.at(best, owner, dist)
+    pick = np.flatnonzero(dist == best[owner])
+    out = mid.copy()
+    out[owner[pick]] = q[pick]
+    return out
+
+
+def _cycle_labels(nxt: np.ndarray) -> np.ndarray:
+    """Label each element of a permutation by the smallest index of its cycle (pointer doubling)."""
+    lab = np.arange(len(nxt))
+    jump = nxt.copy()
+    for _ in range(max(1, int(np.ceil(np.log2(max(len(nxt), 2)))) + 1)):
+        lab = np.minimum(lab, lab[jump])
+        jump = jump[jump]
+    return lab
+
+
+def _point_line_distance(p, a, b) -> float:
+    e = b - a
+    return float(abs(e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / math.hypot(*e))
+
+
+def _wedge_diagonals(v, prev_xy, next_xy, quad) -> list[int]:
+    """Corners of ``quad`` to join to sharp vertex ``v`` so every wedge is ≤ MAX_FEATURE_WEDGE.
+
+    The two chords at ``v`` split the cell into two wedges; in each wedge wider than the limit,
+    the subset of corners inside it that minimises the widest sub-wedge (then maximises the
+    narrowest) is chosen.
+    """
+    limit = math.radians(tol.MAX_FEATURE_WEDGE)
+    a_out = math.atan2(*(next_xy - v)[::-1])
+    a_in = math.atan2(*(prev_xy - v)[::-1])
+    corner_ang = [math.atan2(*(c - v)[::-1]) for c in quad]
+    chosen: list[int] = []
+    for start, end in ((a_out, a_in), (a_in, a_out)):
+        width = (end - start) % (2 * math.pi)
+        if width <= limit:
+            continue
+        inside = [
+            (k, (corner_ang[k] - start) % (2 * math.pi))
+            for k in range(4)
+            if 1e-9 < (corner_ang[k] - start) % (2 * math.pi) < width - 1e-9
+        ]
+        best = None
+        for r in range(1, len(inside) + 1):
+            for combo in itertools.combinations(sorted(inside, key=lambda c: c[1]), r):
+                cuts = [0.0] + [c[1] for c in combo] + [width]
+                parts = np.diff(cuts)
+                score = (parts.max(), -parts.min())
+                if best is None or score < best[0]:
+                    best = (score, [c[0] for c in combo])
+        if best is not None:
+            chosen.extend(best[1])
+    return chosen

@@ -1,0 +1,304 @@
+"""Domain: the input curves and points, read, validated and oriented (paper section 2, input).
+
+A domain is a set of curves (polylines, closed or open) and isolated points, in the plane. This
+module reads it from the JSON format of ``ARCHITECTURE.md`` section 4 or from an SVG file
+(through ``svgelements``), validates it once, and hands the rest of the pipeline the invariant it
+relies on:
+
+* every closed curve is a simple polygon (no repeated, self-touching or self-crossing points) of
+  at least three distinct points and positive area;
+* closed curves do not touch or cross one another, so the even-odd nesting of the loops defines
+  the meshed area: a loop inside an odd number of loops is a hole;
+* each loop is oriented so that the meshed area lies on its **left** (outer boundaries
+  counter-clockwise, holes clockwise).
+
+Duplicate consecutive points (and a closing point that repeats the first) are merged; this is the
+only repair. Everything else wrong is a :class:`~core.errors.InvalidDomainError` that says what
+and where.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import shapely
+from shapely.validation import explain_validity
+
+from . import tolerances as tol
+from .errors import InvalidDomainError
+
+
+@dataclass(frozen=True)
+class Curve:
+    """One input curve: ``points`` is ``(n, 2) float64``; closed curves do not repeat point 0."""
+
+    points: np.ndarray
+    closed: bool = True
+
+
+@dataclass(frozen=True)
+class Domain:
+    """Curves and isolated points to be meshed.
+
+    Construct it with :meth:`from_json`, :meth:`from_svg`, :meth:`from_dict` or directly from
+    ``Domain(curves=[...])`` where each curve is a :class:`Curve` or an ``(n, 2)`` array-like of
+    a closed loop. Validation happens in :meth:`validated`, which the pipeline calls once.
+    """
+
+    curves: tuple = ()
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    def __post_init__(self) -> None:
+        curves = tuple(_as_curve(c) for c in self.curves)
+        object.__setattr__(self, "curves", curves)
+        pts = np.asarray(self.points, dtype=np.float64).reshape(-1, 2)
+        object.__setattr__(self, "points", pts)
+
+    # -- readers ------------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: dict) -> Domain:
+        """Build a domain from the JSON object ``{"curves": [...], "points": [...]}``."""
+        if not isinstance(data, dict) or "curves" not in data:
+            raise InvalidDomainError(
+                'a domain is a JSON object with a "curves" list, e.g. '
+                '{"curves": [{"points": [[0,0],[1,0],[1,1]], "closed": true}]}'
+            )
+        curves = []
+        for i, c in enumerate(data["curves"]):
+            if isinstance(c, dict):
+                if "points" not in c:
+                    raise InvalidDomainError(f'curve {i} has no "points" list')
+                curves.append(
+                    Curve(_coords(c["points"], f"curve {i}"), bool(c.get("closed", True)))
+                )
+            else:
+                curves.append(Curve(_coords(c, f"curve {i}"), True))
+        return cls(curves=tuple(curves), points=_coords(data.get("points", []), "points"))
+
+    @classmethod
+    def from_json(cls, path: str | Path) -> Domain:
+        """Read the JSON domain format of ARCHITECTURE.md section 4."""
+        try:
+            data = json.loads(Path(path).read_text())
+        except json.JSONDecodeError as exc:
+            raise InvalidDomainError(f"{path}: not valid JSON ({exc})") from exc
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_svg(cls, path: str | Path, flatness: float = 1e-3) -> Domain:
+        """Read the paths and shapes of an SVG file (transforms applied, y pointing up).
+
+        Curved segments are flattened so that no chord deviates from the curve by more than
+        ``flatness`` × the drawing's extent.
+        """
+        from .svg import read_svg_curves
+
+        return cls(curves=tuple(read_svg_curves(path, flatness)))
+
+    @classmethod
+    def load(cls, path: str | Path) -> Domain:
+        """Read a domain file by its extension: ``.json`` or ``.svg``."""
+        suffix = Path(path).suffix.lower()
+        if suffix == ".json":
+            return cls.from_json(path)
+        if suffix == ".svg":
+            return cls.from_svg(path)
+        raise InvalidDomainError(f"{path}: unknown domain format {suffix!r}; use .json or .svg")
+
+    def to_dict(self) -> dict:
+        return {
+            "curves": [{"points": c.points.tolist(), "closed": c.closed} for c in self.curves],
+            "points": self.points.tolist(),
+        }
+
+    # -- geometry -----------------------------------------------------------------------------
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """``(xmin, ymin, xmax, ymax)`` of every curve point and isolated point."""
+        allp = np.concatenate([c.points for c in self.curves] + [self.points])
+        if len(allp) == 0:
+            raise InvalidDomainError("the domain is empty: it has no curves and no points")
+        return (*allp.min(axis=0), *allp.max(axis=0))
+
+    @property
+    def extent(self) -> float:
+        x0, y0, x1, y1 = self.bounds
+        return float(max(x1 - x0, y1 - y0))
+
+    def validated(self) -> ValidDomain:
+        """Check every rule of the module docstring; return the oriented loops."""
+        return _validate(self)
+
+
+@dataclass(frozen=True)
+class ValidDomain:
+    """The validated, oriented domain the pipeline works on.
+
+    ``loops`` are ``(n_i, 2) float64`` arrays with the meshed area on their left.
+    ``region`` is the meshed area as a shapely geometry (even-odd fill of the loops).
+    """
+
+    loops: tuple
+    region: object
+    extent: float
+    bounds: tuple
+
+    @property
+    def area(self) -> float:
+        return float(self.region.area)
+
+    @property
+    def perimeter(self) -> float:
+        return float(sum(_loop_length(p) for p in self.loops))
+
+    def segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """All loop segments: ``starts (m,2)``, ``ends (m,2)``, ``loop id (m,)``.
+
+        Segment ``k`` of loop ``i`` runs from point ``k`` to point ``k+1`` (wrapping), so the
+        segments of each loop are contiguous and in curve order.
+        """
+        starts = np.concatenate(self.loops)
+        ends = np.concatenate([np.roll(p, -1, axis=0) for p in self.loops])
+        ids = np.concatenate([np.full(len(p), i) for i, p in enumerate(self.loops)])
+        return starts, ends, ids
+
+
+def _as_curve(c) -> Curve:
+    if isinstance(c, Curve):
+        return Curve(np.asarray(c.points, dtype=np.float64).reshape(-1, 2), bool(c.closed))
+    return Curve(_coords(c, "curve"), True)
+
+
+def _coords(pts, what: str) -> np.ndarray:
+    try:
+        arr = np.asarray(pts, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidDomainError(f"{what}: coordinates must be numbers ({exc})") from exc
+    if arr.size == 0:
+        return np.zeros((0, 2))
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InvalidDomainError(
+            f"{what}: expected a list of [x, y] pairs, got an array of shape {arr.shape}"
+        )
+    return arr
+
+
+def _loop_length(p: np.ndarray) -> float:
+    return float(np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1).sum())
+
+
+def _signed_area(p: np.ndarray) -> float:
+    x, y = p[:, 0], p[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _fmt(xy) -> str:
+    return f"({xy[0]:.6g}, {xy[1]:.6g})"
+
+
+def _validate(domain: Domain) -> ValidDomain:
+    if not domain.curves:
+        raise InvalidDomainError("the domain has no curves: give at least one closed loop")
+    for i, c in enumerate(domain.curves):
+        bad = ~np.isfinite(c.points).all(axis=1)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise InvalidDomainError(
+                f"curve {i}, point {k} is {c.points[k].tolist()}: coordinates must be finite "
+                "numbers (no NaN or infinity)"
+            )
+        big = np.abs(c.points).max(initial=0.0)
+        if big > tol.MAX_COORDINATE:
+            raise InvalidDomainError(
+                f"curve {i} has a coordinate of magnitude {big:.3g}, beyond "
+                f"{tol.MAX_COORDINATE:.0e}: move or scale the drawing closer to the origin"
+            )
+    bad = ~np.isfinite(domain.points).all(axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise InvalidDomainError(f"point {k} is {domain.points[k].tolist()}: not finite")
+
+    extent = domain.extent
+    if not extent > 0:
+        raise InvalidDomainError("the domain has zero extent: all its points coincide")
+    merge = tol.DUPLICATE_POINT * extent
+
+    loops = []
+    for i, c in enumerate(domain.curves):
+        if not c.closed:
+            raise InvalidDomainError(
+                f"curve {i} is open (its ends are {np.linalg.norm(c.points[-1] - c.points[0]):.6g} "
+                'apart); only closed loops bound a domain. Close it, or mark it "closed": true '
+                "if its last point should connect to its first"
+            )
+        p = c.points
+        if len(p) == 0:
+            raise InvalidDomainError(f"curve {i} has no points")
+        # Merge duplicate consecutive points, including a closing point equal to the first.
+        keep = np.linalg.norm(p - np.roll(p, 1, axis=0), axis=1) > merge
+        if len(p) > 1 and not keep.any():
+            keep[0] = True
+        p = p[keep] if len(p) > 1 else p
+        if len(p) < 3:
+            raise InvalidDomainError(
+                f"curve {i} has {len(p)} distinct point(s); a closed loop needs at least 3"
+            )
+        if _loop_length(p) <= merge:
+            raise InvalidDomainError(f"curve {i} has zero length")
+        centred = p - p.mean(axis=0)
+        thinness = np.linalg.svd(centred, compute_uv=False)[-1] / np.sqrt(len(p))
+        if thinness <= math.sqrt(tol.MIN_LOOP_AREA) * extent:
+            raise InvalidDomainError(
+                f"curve {i} encloses zero area (its points are collinear), near {_fmt(p[0])}"
+            )
+        ring = shapely.LinearRing(p)
+        if not ring.is_simple:
+            reason = explain_validity(shapely.Polygon(p))
+            where = reason.split("[", 1)[-1].rstrip("]") if "[" in reason else ""
+            raise InvalidDomainError(
+                f"curve {i} touches or crosses itself near ({where.replace(' ', ', ')}): "
+                "a loop must be a simple polygon; split it into separate loops"
+            )
+        loops.append(p)
+
+    rings = [shapely.LinearRing(p) for p in loops]
+    polys = [shapely.Polygon(p) for p in loops]
+    tree = shapely.STRtree(rings)
+    a, b = tree.query(rings, predicate="intersects")
+    for i, j in zip(a.tolist(), b.tolist()):
+        if i < j:
+            where = shapely.intersection(rings[i], rings[j]).representative_point()
+            raise InvalidDomainError(
+                f"curves {i} and {j} touch or cross near ({where.x:.6g}, {where.y:.6g}); "
+                "loops of a domain must be disjoint (one inside another makes a hole)"
+            )
+
+    # Even-odd nesting: a loop's depth is the number of loops that contain it.
+    depth = np.zeros(len(loops), dtype=int)
+    ptree = shapely.STRtree(polys)
+    probe = shapely.points([p[0] for p in loops])
+    pi, qi = ptree.query(probe, predicate="within")
+    for i, j in zip(pi.tolist(), qi.tolist()):
+        if i != j:
+            depth[i] += 1
+    oriented = []
+    for p, d in zip(loops, depth):
+        ccw = _signed_area(p) > 0
+        want_ccw = d % 2 == 0
+        oriented.append(p if ccw == want_ccw else p[::-1].copy())
+
+    region = shapely.Polygon()
+    for p, d in sorted(zip(oriented, depth), key=lambda t: t[1]):
+        poly = shapely.Polygon(p)
+        region = region.union(poly) if d % 2 == 0 else region.difference(poly)
+    return ValidDomain(loops=tuple(oriented), region=region, extent=extent, bounds=domain.bounds)
+
+
+def circle(radius: float = 1.0, n: int = 128, center=(0.0, 0.0)) -> np.ndarray:
+    """``(n, 2)`` points of a counter-clockwise circle."""
+    t = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    return np.column_stack([center[0] + radius * np.cos(t), center[1] + radius * np.sin(t)])

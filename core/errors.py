@@ -1,0 +1,28 @@
+"""The exception hierarchy of the meshing core.
+
+Every error the core raises on purpose is a :class:`QuadMeshError` (a ``ValueError``) whose
+message says what was wrong, where, and what to change. The Blender add-on translates these
+into an operator report in exactly one place.
+"""
+
+from __future__ import annotations
+
+
+class QuadMeshError(ValueError):
+    """Base class: the input or the options cannot be meshed as given."""
+
+
+class InvalidDomainError(QuadMeshError):
+    """The domain's curves or points are malformed (NaN, too few points, self-crossing, ...)."""
+
+
+class InvalidOptionError(QuadMeshError):
+    """An option is out of range or inconsistent with the domain."""
+
+
+class UnresolvedFeatureError(QuadMeshError):
+    """Refinement reached ``min_size`` without resolving a thin feature or a tight curve."""
+
+
+class TooManyElementsError(QuadMeshError):
+    """The requested size would produce more elements than ``max_elements`` allows."""

@@ -1,0 +1,53 @@
+"""Small vectorised geometry kernels shared by the stages (point–segment distances, pairs).
+
+All functions take and return numpy arrays; shapes are given in each docstring.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+
+
+def segment_tree(starts: np.ndarray, ends: np.ndarray) -> shapely.STRtree:
+    """An R-tree over the segments ``starts[k] → ends[k]`` (``(m, 2)`` each)."""
+    lines = shapely.linestrings(np.stack([starts, ends], axis=1))
+    return shapely.STRtree(lines)
+
+
+def points_near_segments(
+    tree: shapely.STRtree, xy: np.ndarray, distance: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """All ``(point, segment)`` index pairs closer than ``distance``; ``(k,)`` each."""
+    if len(xy) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    pts = shapely.points(xy)
+    i, j = tree.query(pts, predicate="dwithin", distance=distance)
+    return i.astype(np.int64), j.astype(np.int64)
+
+
+def closest_on_segments(
+    p: np.ndarray, a: np.ndarray, b: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closest points of segments ``a→b`` to points ``p`` (all ``(k, 2)``).
+
+    Returns ``(q (k,2), distance (k,), t (k,))`` with ``q = a + t (b - a)``, ``t ∈ [0, 1]``.
+    """
+    d = b - a
+    dd = np.einsum("ij,ij->i", d, d)
+    t = np.einsum("ij,ij->i", p - a, d) / np.where(dd > 0, dd, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    q = a + t[:, None] * d
+    return q, np.linalg.norm(p - q, axis=1), t
+
+
+def cross2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """z-component of the cross product of ``(k, 2)`` vectors."""
+    return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+
+def group_min(groups: np.ndarray, values: np.ndarray, n: int, fill: float = np.inf) -> np.ndarray:
+    """``out[g] = min(values[groups == g])`` for ``g < n``; ``fill`` where a group is empty."""
+    out = np.full(n, fill, dtype=np.float64)
+    np.minimum.at(out, groups, values)
+    return out

@@ -1,0 +1,111 @@
+"""Output: the :class:`QuadMesh` data model and its writers (JSON, OBJ, PNG).
+
+Vertex numbering of a quad, counter-clockwise::
+
+    q[3] ---- q[2]
+     |          |
+    q[0] ---- q[1]
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: Values of :attr:`QuadMesh.origin`.
+CUT, DEFORMED, TEMPLATE = 0, 1, 2
+ORIGIN_NAMES = {
+    CUT: "cut cell subdivision",
+    DEFORMED: "deformed cell subdivision",
+    TEMPLATE: "template",
+}
+
+
+@dataclass(frozen=True)
+class QuadMesh:
+    """An all-quad mesh.
+
+    Attributes
+    ----------
+    vertices : (V, 2) float64
+    quads : (F, 4) int64, counter-clockwise vertex indices
+    regions : (F,) int64, region id of each face (0 for a single region)
+    boundary_edges : (B, 2) int64, edges used by exactly one quad (oriented as in their quad)
+    size : float, the boundary cell size actually used (smaller than asked after refinement)
+    stats : dict, per-stage timings (seconds) and counters
+    origin : (F,) int8, the stage that made each quad: ``CUT`` (subdivided polygon of a cut
+        cell), ``DEFORMED`` (subdivided uncut cell with moved corners), ``TEMPLATE``
+    """
+
+    vertices: np.ndarray
+    quads: np.ndarray
+    regions: np.ndarray
+    boundary_edges: np.ndarray
+    size: float
+    stats: dict = field(default_factory=dict)
+    origin: np.ndarray | None = None
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.vertices)
+
+    @property
+    def n_quads(self) -> int:
+        return len(self.quads)
+
+    def corners(self) -> np.ndarray:
+        """``(F, 4, 2)`` corner positions of every quad."""
+        return self.vertices[self.quads]
+
+    # -- writers --------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {
+            "vertices": self.vertices.tolist(),
+            "quads": self.quads.tolist(),
+            "regions": self.regions.tolist(),
+        }
+
+    def write(self, path: str | Path) -> None:
+        """Write by extension: ``.json``, ``.obj`` or ``.png``."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix == ".json":
+            path.write_text(json.dumps(self.to_dict()))
+        elif suffix == ".obj":
+            write_obj(self, path)
+        elif suffix == ".png":
+            from .plot import plot_mesh
+
+            plot_mesh(self, path)
+        else:
+            from .errors import InvalidOptionError
+
+            raise InvalidOptionError(
+                f"{path}: unknown output format {suffix!r}; use .json, .obj or .png"
+            )
+
+    @classmethod
+    def from_json(cls, path: str | Path) -> QuadMesh:
+        data = json.loads(Path(path).read_text())
+        v = np.asarray(data["vertices"], dtype=np.float64).reshape(-1, 2)
+        q = np.asarray(data["quads"], dtype=np.int64).reshape(-1, 4)
+        r = np.asarray(data.get("regions", np.zeros(len(q))), dtype=np.int64)
+        return cls(v, q, r, boundary_edges_of(q), float("nan"))
+
+
+def boundary_edges_of(quads: np.ndarray) -> np.ndarray:
+    """Edges used by exactly one quad, ``(B, 2)``, oriented as in that quad."""
+    e = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = np.sort(e, axis=1)
+    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    return e[cnt[inv.ravel()] == 1]
+
+
+def write_obj(mesh: QuadMesh, path: Path) -> None:
+    lines = ["# QuadMesh all-quad mesh", f"# {mesh.n_vertices} vertices, {mesh.n_quads} quads"]
+    lines += [f"v {x:.17g} {y:.17g} 0" for x, y in mesh.vertices]
+    lines += ["f " + " ".join(str(i + 1) for i in q) for q in mesh.quads]
+    path.write_text("\n".join(lines) + "\n")

@@ -1,0 +1,396 @@
+"""The pipeline: the paper's step list, one stage per module (paper section 2).
+
+1. validate the domain                                   (domain.py)
+2. repel lattice corners near the curves, at δ = s/4     (repel.py, §2.2)
+3. cut the cells near the curves into polygons           (cut.py, §2.3)
+4. build the strongly balanced, graded quadtree around
+   the cut/deformed cells D and their side neighbours    (quadtree.py, §2.1; notes B: C1, C2)
+5. midpoint-subdivide every polygon of D                 (subdivide.py, §2.3)
+6. mesh the other leaves with the 2-ref templates        (templates.py, §2.4)
+
+D is found before the tree: repelling and cutting depend only on the curves and the level-0
+lattice, so the tree can be built once with every D cell and its side neighbours at level 0
+(constraints C1 and C2 of the notes hold by construction). Where the cut is not resolved at the
+cell size (curves closer than about a cell, a curve tighter than a cell, two sharp vertices in
+one cell), the boundary cell size is halved and the stages rerun, down to ``min_size``. The
+refinement is global along the boundary: C1 keeps every subdivided cell at one level (see
+``docs/design.md``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+import shapely
+
+from . import quadtree
+from . import tolerances as tol
+from .cut import CLOSE_CURVES, NONGRID, cut
+from .domain import Domain, ValidDomain
+from .errors import InvalidOptionError, TooManyElementsError, UnresolvedFeatureError
+from .geometry import segment_tree
+from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
+from .quadtree import Grid, pack, unpack
+from .repel import clear_features
+from .repel import repel as repel_corners
+from .subdivide import subdivide
+from .templates import template_quads
+
+log = logging.getLogger(__name__)
+
+NOT_CONVEX = "a polygon around a sharp corner came out non-convex"
+
+#: How many times a cut whose chords pass too close to cell corners is retried at the same size,
+#: with those chords added to the repelling geometry, before the size is halved.
+CHORD_RETRIES = 2
+
+
+def quad_mesh(
+    domain: Domain | ValidDomain,
+    size: float | None = None,
+    *,
+    repel: str = "grid",
+    delta: float = tol.DELTA,
+    grading: int = 1,
+    sharp_angle: float = 30.0,
+    min_size: float | None = None,
+    max_elements: int = 5_000_000,
+    progress: Callable[[str, float], None] | None = None,
+) -> QuadMesh:
+    """Mesh ``domain`` with all-quad elements of boundary size ``size``.
+
+    Parameters
+    ----------
+    domain : Domain or ValidDomain
+    size : float, optional
+        Boundary cell size s (elements along the curves are about s/2). Default: extent / 40.
+    repel : {"grid", "normal"}
+        Grid-aligned (default) or geometry-normal repelling (paper 2.2).
+    delta : float
+        Repelling distance as a fraction of s; the paper uses 1/4.
+    grading : int
+        Rings of equal-size cells kept at each level away from the boundary (≥ 1).
+    sharp_angle : float
+        A curve vertex turning by more than this (degrees) is kept exactly as a mesh vertex.
+    min_size : float, optional
+        Smallest cell size refinement may reach (default s / 64). Refinement halves the cell
+        size of the whole boundary band (constraint C1), and stops early at ``max_elements``.
+    max_elements : int
+        Refuse, before any work, a request estimated to exceed this many quads.
+    progress : callable(stage, fraction), optional
+    """
+    t_start = time.perf_counter()
+    dom = domain if isinstance(domain, ValidDomain) else domain.validated()
+    t_validate = time.perf_counter() - t_start
+    size = dom.extent / 40.0 if size is None else size
+    _check_options(dom, size, repel, delta, grading, sharp_angle, min_size, max_elements)
+    min_size = size / 64.0 if min_size is None else min_size
+    estimate = _estimate_elements(dom, size)
+    if estimate > max_elements:
+        raise TooManyElementsError(
+            f"size {size:.6g} would give about {estimate:,.0f} quads, more than max_elements="
+            f"{max_elements:,}; use a size of at least "
+            f"{size * math.sqrt(estimate / max_elements):.6g} or raise max_elements"
+        )
+
+    starts, ends, loop_id = dom.segments()
+    sharp = _sharp_vertices(dom.loops, sharp_angle)
+    tree = segment_tree(starts, ends)
+    region = dom.region
+    shapely.prepare(region)
+
+    def inside(xy: np.ndarray) -> np.ndarray:
+        return shapely.contains_xy(region, xy[:, 0], xy[:, 1])
+
+    s = float(size)
+    attempts = []
+    while True:
+        result = _mesh_at(
+            dom, s, starts, ends, loop_id, sharp, tree, inside, repel, delta, grading, progress
+        )
+        if isinstance(result, QuadMesh):
+            break
+        attempts.append((s, result))
+        reason, where = result[0][0], result[0][1][0]
+        finer = _estimate_elements(dom, s / 2.0)
+        if finer > max_elements:
+            raise TooManyElementsError(
+                f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved at cell size "
+                f"{s:.6g} ({reason}); refining further would give about {finer:,.0f} quads, more "
+                f"than max_elements={max_elements:,}. Raise max_elements, or simplify the curve "
+                "there"
+            )
+        if s / 2.0 < min_size * (1.0 - 1e-12):
+            raise UnresolvedFeatureError(
+                f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved even at cell "
+                f"size {s:.6g} (min_size {min_size:.6g}): {reason}. Lower size or min_size, or "
+                "simplify the curve there"
+            )
+        log.info("not resolved at size %.6g near %s (%s); refining", s, where, reason)
+        s /= 2.0
+    stats = dict(result.stats)
+    stats["t_validate"] = t_validate
+    stats["t_total"] = time.perf_counter() - t_start
+    stats["refinements"] = len(attempts)
+    stats["size_requested"] = float(size)
+    return QuadMesh(
+        result.vertices,
+        result.quads,
+        result.regions,
+        result.boundary_edges,
+        s,
+        stats,
+        result.origin,
+    )
+
+
+def _check_options(dom, size, repel, delta, grading, sharp_angle, min_size, max_elements):
+    if not (isinstance(size, (int, float)) and math.isfinite(size) and size > 0):
+        raise InvalidOptionError(f"size must be a positive number, got {size!r}")
+    if dom.extent / size > tol.MAX_EXTENT_OVER_SIZE:
+        raise InvalidOptionError(
+            f"size {size:.6g} is absurdly small for a domain of extent {dom.extent:.6g} "
+            f"(ratio {dom.extent / size:.3g} > {tol.MAX_EXTENT_OVER_SIZE:.3g}); use a larger size"
+        )
+    if repel not in ("grid", "normal"):
+        raise InvalidOptionError(f'repel must be "grid" or "normal", got {repel!r}')
+    if not 0.05 <= delta <= 0.4:
+        raise InvalidOptionError(f"delta must be in [0.05, 0.4] (× size), got {delta!r}")
+    if not (isinstance(grading, (int, np.integer)) and grading >= 1):
+        raise InvalidOptionError(f"grading must be an integer >= 1, got {grading!r}")
+    if not 0.0 < sharp_angle < 180.0:
+        raise InvalidOptionError(f"sharp_angle must be in (0, 180) degrees, got {sharp_angle!r}")
+    if min_size is not None and not (0 < min_size <= size):
+        raise InvalidOptionError(f"min_size must be in (0, size], got {min_size!r}")
+    if max_elements < 1:
+        raise InvalidOptionError(f"max_elements must be positive, got {max_elements!r}")
+
+
+def _estimate_elements(dom: ValidDomain, size: float) -> float:
+    """A generous estimate of the quad count: the boundary band plus the graded interior."""
+    band = 12.0 * dom.perimeter / size
+    interior = dom.area / (size * size)
+    return band + min(interior, 4.0 * band * max(1.0, math.log2(max(interior, 2.0))))
+
+
+def _sharp_vertices(loops, sharp_angle: float) -> np.ndarray:
+    """``(m,) bool``: vertices where the loop turns by more than ``sharp_angle`` degrees."""
+    out = []
+    for p in loops:
+        din = p - np.roll(p, 1, axis=0)
+        dout = np.roll(p, -1, axis=0) - p
+        cross = din[:, 0] * dout[:, 1] - din[:, 1] * dout[:, 0]
+        dot = np.einsum("ij,ij->i", din, dout)
+        out.append(np.degrees(np.abs(np.arctan2(cross, dot))) > sharp_angle)
+    return np.concatenate(out)
+
+
+def _feature_guides(starts, sharp, loop_id, s):
+    """Horizontal and vertical segments of half-length s through every sharp vertex.
+
+    Each is oriented so that its right side points away from the meshed side of the vertex
+    (the side opposite the bisector of the wedge left of the curve).
+    """
+    idx = np.flatnonzero(sharp)
+    if len(idx) == 0:
+        z = np.zeros((0, 2))
+        return z, z
+    first = np.searchsorted(loop_id, loop_id[idx])
+    last = np.searchsorted(loop_id, loop_id[idx], side="right") - 1
+    prev = np.where(idx == first, last, idx - 1)
+    nxt = np.where(idx == last, first, idx + 1)
+    v = starts[idx]
+    din = v - starts[prev]
+    dout = starts[nxt] - v
+    din /= np.linalg.norm(din, axis=1, keepdims=True)
+    dout /= np.linalg.norm(dout, axis=1, keepdims=True)
+    bis = dout - din
+    left_turn = din[:, 0] * dout[:, 1] - din[:, 1] * dout[:, 0] > 0
+    bis = np.where(left_turn[:, None], bis, -bis)  # points into the meshed wedge
+    ex = np.array([s, 0.0])
+    ey = np.array([0.0, s])
+    # Horizontal guide: going +x its right is -y; orient so that right = -sign(bis_y).
+    hx = np.where((bis[:, 1] >= 0)[:, None], 1.0, -1.0)
+    vy = np.where((bis[:, 0] >= 0)[:, None], -1.0, 1.0)  # going +y its right is +x
+    g_start = np.concatenate([v - hx * ex, v - vy * ey])
+    g_end = np.concatenate([v + hx * ex, v + vy * ey])
+    return g_start, g_end
+
+
+def _near_cells(grid: Grid, starts, ends, tree, radius: float) -> np.ndarray:
+    """``(k, 2)`` level-0 cells within ``radius`` (< s/2) of the segments."""
+    s = grid.size
+    length = np.linalg.norm(ends - starts, axis=1)
+    n = np.maximum(1, np.ceil(length / (0.5 * s)).astype(np.int64))
+    seg = np.repeat(np.arange(len(starts)), n)
+    t = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
+    pts = starts[seg] + t[:, None] * (ends - starts)[seg]
+    c = grid.cell_of(pts)
+    keys = quadtree._dilate(c, 1, grid.n)
+    cx, cy = unpack(keys)
+    lo = grid.xy(cx, cy)
+    boxes = shapely.box(lo[:, 0], lo[:, 1], lo[:, 0] + s, lo[:, 1] + s)
+    hit, _ = tree.query(boxes, predicate="dwithin", distance=radius)
+    hit = np.unique(hit)
+    return np.column_stack([cx[hit], cy[hit]])
+
+
+class _Timer:
+    def __init__(self, progress):
+        self.stats: dict = {}
+        self.t = time.perf_counter()
+        self.progress = progress
+
+    def lap(self, name: str, fraction: float) -> None:
+        now = time.perf_counter()
+        self.stats["t_" + name] = self.stats.get("t_" + name, 0.0) + now - self.t
+        self.t = now
+        if self.progress is not None:
+            self.progress(name, fraction)
+
+
+def _mesh_at(dom, s, starts, ends, loop_id, sharp, tree, inside, repel, delta, grading, progress):
+    """One attempt at boundary cell size ``s``: a QuadMesh, or the conflict positions."""
+    timer = _Timer(progress)
+    grid = quadtree.grid_for(dom.bounds, s)
+    d = delta * s
+    cells = _near_cells(grid, starts, ends, tree, d * (1.0 + 1e-6))
+    # Candidate corners: every corner of those cells.
+    cx, cy = cells[:, 0], cells[:, 1]
+    ck = np.unique(np.concatenate([pack(cx + dx, cy + dy) for dx in (0, 1) for dy in (0, 1)]))
+    kx, ky = unpack(ck)
+    guides = _feature_guides(starts, sharp, loop_id, s)
+    kept = sharp
+    for _attempt in range(1 + CHORD_RETRIES):
+        moved = repel_corners(
+            ck,
+            grid.xy(kx, ky),
+            starts,
+            ends,
+            tree,
+            s,
+            repel,
+            delta,
+            guides=guides,
+            features=starts[sharp],
+        )
+        kept = sharp
+        if sharp.any():
+            moved, demoted = clear_features(moved, grid, starts[sharp], tree, delta)
+            kept = sharp.copy()
+            kept[np.flatnonzero(sharp)[demoted]] = False
+        timer.lap("repel", 0.2)
+        if len(moved.conflicts):
+            return [(CLOSE_CURVES, moved.conflicts)]
+        # Every cell around a moved corner is deformed, so the cut must see it.
+        mx, my = unpack(moved.keys)
+        around = np.column_stack(
+            [
+                np.concatenate([mx - a for a in (0, 1) for _ in (0, 1)]),
+                np.concatenate([my - b for _ in (0, 1) for b in (0, 1)]),
+            ]
+        )
+        cut_cells = np.unique(np.concatenate([cells, around]), axis=0)
+        polys = cut(
+            grid, cut_cells, moved.keys, moved.xy, starts, ends, loop_id, kept, tree, inside
+        )
+        timer.lap("cut", 0.4)
+        if not polys.conflicts or len(polys.retry_segments) == 0:
+            break
+        # Chords across a bend came too close to corners: repel from those chords as well.
+        guides = (
+            np.concatenate([guides[0], polys.retry_segments[:, 0]]),
+            np.concatenate([guides[1], polys.retry_segments[:, 1]]),
+        )
+    if polys.conflicts:
+        return polys.conflicts
+
+    dx_, dy_ = unpack(polys.d_cells)
+    nb = np.concatenate(
+        [
+            np.column_stack([dx_ + ox, dy_ + oy])
+            for ox, oy in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
+        ]
+    )
+    leaves = quadtree.build(grid, nb, grading)
+    timer.lap("quadtree", 0.5)
+
+    extra = polys.node_keys[polys.node_keys >= NONGRID]
+    key_base = int(extra.max() - NONGRID) + 1 if len(extra) else 0
+    sub_quads, sub_face, centre_keys, centre_xy = subdivide(polys, key_base)
+    timer.lap("subdivide", 0.7)
+
+    def inside_lattice(xy):
+        return inside(grid.origin + xy * s)
+
+    t_quads, t_stats = template_quads(leaves, grid.levels, polys.d_cells, inside_lattice)
+    timer.lap("templates", 0.9)
+
+    mesh = _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads)
+    if isinstance(mesh, np.ndarray):
+        return [(NOT_CONVEX, mesh)]
+    vertices, quads = mesh
+    timer.lap("assemble", 1.0)
+    stats = dict(timer.stats)
+    stats.update(t_stats)
+    stats.update(
+        {
+            "subdivided_cells": int(len(polys.d_cells)),
+            "polygons": int(polys.n_faces),
+            "leaves": int(len(leaves)),
+            "moved_corners": int(len(moved.keys)),
+        }
+    )
+    regions = np.zeros(len(quads), dtype=np.int64)
+    origin = np.concatenate(
+        [np.where(polys.face_cut[sub_face], CUT, DEFORMED), np.full(len(t_quads), TEMPLATE)]
+    ).astype(np.int8)
+    return QuadMesh(vertices, quads, regions, boundary_edges_of(quads), s, stats, origin)
+
+
+def _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads):
+    """Number the nodes, place them, and check every quad is strictly convex and CCW."""
+    all_q = np.concatenate([sub_quads, t_quads])
+    keys, inv = np.unique(all_q.ravel(), return_inverse=True)
+    quads = inv.reshape(-1, 4).astype(np.int64)
+    xy = np.empty((len(keys), 2))
+    lattice = keys < NONGRID
+    X2, Y2 = unpack(keys[lattice])
+    xy[lattice] = grid.origin + np.column_stack([X2, Y2]) * (grid.size / 2.0)
+    known_k = np.concatenate([polys.node_keys, centre_keys])
+    known_xy = np.concatenate([polys.node_xy, centre_xy])
+    o = np.argsort(known_k, kind="stable")
+    known_k, known_xy = known_k[o], known_xy[o]
+    pos = np.minimum(np.searchsorted(known_k, keys), len(known_k) - 1) if len(known_k) else None
+    if pos is not None:
+        hit = known_k[pos] == keys
+        xy[hit] = known_xy[pos[hit]]
+        missing = ~hit & ~lattice
+        assert not missing.any(), "a node has no position"
+    bad = _non_convex(xy[quads])
+    if bad.any() and len(polys.chord_mid_keys):
+        # A chord midpoint moved onto a strongly curved piece of curve can fold a thin polygon's
+        # quads: fall back to the straight midpoint there.
+        ck = np.sort(polys.chord_mid_keys)
+        used = np.unique(keys[quads[bad]].ravel())
+        revert = used[np.isin(used, ck)]
+        plain = polys.chord_mid_plain[np.argsort(polys.chord_mid_keys)]
+        idx = np.searchsorted(keys, revert)
+        xy[idx] = plain[np.searchsorted(ck, revert)]
+        bad = _non_convex(xy[quads])
+    if bad.any():
+        return xy[quads][bad].mean(axis=1)
+    return xy, quads
+
+
+def _non_convex(c: np.ndarray) -> np.ndarray:
+    """``(F,) bool``: quads ``(F, 4, 2)`` with a corner that is not strictly convex and CCW."""
+    e = np.roll(c, -1, axis=1) - c
+    f = np.roll(e, -1, axis=1)
+    turn = e[..., 0] * f[..., 1] - e[..., 1] * f[..., 0]
+    scale = np.linalg.norm(e, axis=2) * np.linalg.norm(f, axis=2)
+    return np.any(turn <= tol.MIN_SIN_ANGLE * scale, axis=1)

@@ -1,0 +1,145 @@
+"""Quadtree: a strongly balanced, graded quadtree on integer cell coordinates (paper 2.1).
+
+Cells are addressed by integer coordinates in units of the finest cell (level 0, size ``s``):
+a leaf ``(ix, iy, level)`` covers ``[ix, ix + 2**level] × [iy, iy + 2**level]`` in those units,
+with ``ix`` and ``iy`` multiples of ``2**level``. Topology (neighbours, shared sides, midpoints)
+therefore uses exact integer keys, never floats.
+
+Construction is bottom-up and vectorised. ``split[k]`` is the set of level-``k`` cells that are
+split. Level-1 cells holding a required level-0 cell are split; then, level by level, a level-k
+cell is split when it holds a split cell **or a split cell's neighbour** within ``grading``
+cells. Taking the 8-neighbourhood makes the tree *strongly* balanced (leaves that share even a
+corner differ by at most one level, Fig. 3c): if a level-k cell is split, all eight level-k cells
+around it exist, so every leaf touching its children has level ≤ k. A larger ``grading`` widens
+each ring of equal-size cells, so cells grow more slowly away from the boundary.
+
+Invariant handed on: every required level-0 cell is a leaf; the leaves tile the root square; the
+tree is strongly balanced.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Multiplier packing an (x, y) pair of non-negative integer coordinates into one int64 key.
+KEY = np.int64(1) << 32
+
+
+def pack(ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
+    """One int64 key per integer point: ``ix * 2**32 + iy`` (coordinates must be < 2**31)."""
+    return np.asarray(ix, dtype=np.int64) * KEY + np.asarray(iy, dtype=np.int64)
+
+
+def unpack(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    key = np.asarray(key, dtype=np.int64)
+    return key // KEY, key % KEY
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Where the integer lattice sits: point ``(i, j)`` is at ``origin + (i, j) * size``.
+
+    ``levels`` is the root level: the root square has ``2**levels`` finest cells a side.
+    """
+
+    origin: np.ndarray
+    size: float
+    levels: int
+
+    @property
+    def n(self) -> int:
+        return 1 << self.levels
+
+    def xy(self, ix, iy) -> np.ndarray:
+        """``(k, 2) float64`` positions of integer lattice points (in finest units)."""
+        return self.origin + np.column_stack([ix, iy]).astype(np.float64) * self.size
+
+    def cell_of(self, xy: np.ndarray) -> np.ndarray:
+        """``(k, 2) int64`` level-0 cells holding each point (floor of lattice coordinates)."""
+        return np.floor((np.asarray(xy) - self.origin) / self.size).astype(np.int64)
+
+
+def grid_for(bounds: tuple, size: float, margin_cells: int = 3) -> Grid:
+    """The smallest power-of-two root square of cells ``size`` covering ``bounds`` plus a margin.
+
+    The margin keeps every cell the geometry touches (and its repelled corners and buffer
+    neighbours) strictly inside the root, so no meshed cell ever lies on the root's border.
+    """
+    x0, y0, x1, y1 = bounds
+    span = max(x1 - x0, y1 - y0) / size + 2 * margin_cells
+    levels = max(2, int(np.ceil(np.log2(max(span, 1.0)))))
+    n = 1 << levels
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+    origin = centre - (n / 2) * size
+    return Grid(origin=origin, size=float(size), levels=levels)
+
+
+@dataclass(frozen=True)
+class Leaves:
+    """Leaves of the quadtree: ``ix, iy`` lower-left corner (finest units), ``level``; ``(k,)``."""
+
+    ix: np.ndarray
+    iy: np.ndarray
+    level: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.ix)
+
+    @property
+    def width(self) -> np.ndarray:
+        return np.left_shift(np.int64(1), self.level.astype(np.int64))
+
+
+def _dilate(cells: np.ndarray, ring: int, limit: int) -> np.ndarray:
+    """Unique keys of all cells within ``ring`` (Chebyshev) of ``cells`` (``(k,2)``), clipped."""
+    offs = np.arange(-ring, ring + 1)
+    dx, dy = np.meshgrid(offs, offs, indexing="ij")
+    x = (cells[:, 0:1] + dx.ravel()[None, :]).ravel()
+    y = (cells[:, 1:2] + dy.ravel()[None, :]).ravel()
+    ok = (x >= 0) & (y >= 0) & (x < limit) & (y < limit)
+    return np.unique(pack(x[ok], y[ok]))
+
+
+def build(grid: Grid, required: np.ndarray, grading: int = 1) -> Leaves:
+    """Build the strongly balanced tree whose level-0 leaves include every ``required`` cell.
+
+    Parameters
+    ----------
+    grid : Grid
+    required : (k, 2) int64
+        Level-0 cells that must be leaves.
+    grading : int
+        Width, in cells of each level, of the ring of equal-size cells kept around finer ones;
+        1 is the strong-balance minimum (fastest growth).
+    """
+    if grading < 1:
+        raise ValueError("grading must be >= 1")
+    required = np.unique(pack(required[:, 0], required[:, 1]))
+    rx, ry = unpack(required)
+    split = {}
+    cur = np.unique(pack(rx // 2, ry // 2))  # split level-1 cells
+    split[1] = cur
+    for k in range(1, grid.levels):
+        cx, cy = unpack(split[k])
+        ring = _dilate(np.column_stack([cx, cy]), grading, grid.n >> k)
+        px, py = unpack(ring)
+        split[k + 1] = np.unique(pack(px // 2, py // 2))
+    split[grid.levels] = np.array([0], dtype=np.int64)  # the root always splits
+
+    out_x, out_y, out_l = [], [], []
+    for k in range(0, grid.levels):
+        parents = split[k + 1]
+        px, py = unpack(parents)
+        cx = (px[:, None] * 2 + np.array([0, 1, 0, 1])[None, :]).ravel()
+        cy = (py[:, None] * 2 + np.array([0, 0, 1, 1])[None, :]).ravel()
+        ckeys = pack(cx, cy)
+        if k >= 1:
+            is_leaf = ~np.isin(ckeys, split[k], assume_unique=False)
+            cx, cy = cx[is_leaf], cy[is_leaf]
+        w = 1 << k
+        out_x.append(cx * w)
+        out_y.append(cy * w)
+        out_l.append(np.full(len(cx), k, dtype=np.int64))
+    return Leaves(ix=np.concatenate(out_x), iy=np.concatenate(out_y), level=np.concatenate(out_l))

@@ -1,0 +1,70 @@
+"""Mesh quality: the paper's Table-1 figures, histograms and irregular vertices (paper 4).
+
+All metrics are vectorised over the ``(F, 4, 2)`` quad soup and return ``(F,)`` or ``(F, 4)``
+arrays. θ are interior angles in degrees; α is an element's shortest over its longest edge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .mesh import QuadMesh
+
+
+def corner_angles(corners: np.ndarray) -> np.ndarray:
+    """``(F, 4)`` interior angles (degrees) of quads given as ``(F, 4, 2)`` corners."""
+    prev = np.roll(corners, 1, axis=1) - corners
+    nxt = np.roll(corners, -1, axis=1) - corners
+    cross = nxt[..., 0] * prev[..., 1] - nxt[..., 1] * prev[..., 0]
+    dot = np.einsum("fkd,fkd->fk", nxt, prev)
+    ang = np.degrees(np.arctan2(cross, dot))
+    return np.where(ang < 0, ang + 360.0, ang)
+
+
+def edge_ratios(corners: np.ndarray) -> np.ndarray:
+    """``(F,)`` shortest / longest edge of each quad."""
+    length = np.linalg.norm(np.roll(corners, -1, axis=1) - corners, axis=2)
+    return length.min(axis=1) / length.max(axis=1)
+
+
+def min_angles(mesh: QuadMesh) -> np.ndarray:
+    """``(F,)`` smallest interior angle of each quad (degrees)."""
+    return corner_angles(mesh.corners()).min(axis=1)
+
+
+def quality(mesh: QuadMesh, bins: int = 36) -> dict:
+    """The Table-1 row and distributions of a mesh.
+
+    Keys: ``v``, ``E``, ``theta_min``, ``theta_max``, ``alpha_min``, ``alpha_avg``,
+    ``irregular`` (interior vertices whose valence is not 4), ``angle_hist`` and
+    ``ratio_hist`` (``(counts, edges)``), ``angles (F, 4)``, ``ratios (F,)``, ``timings``.
+    """
+    c = mesh.corners()
+    ang = corner_angles(c)
+    ratio = edge_ratios(c)
+    valence = np.bincount(mesh.quads.ravel(), minlength=mesh.n_vertices)
+    on_boundary = np.zeros(mesh.n_vertices, bool)
+    on_boundary[mesh.boundary_edges.ravel()] = True
+    irregular = int(np.count_nonzero((valence != 4) & ~on_boundary & (valence > 0)))
+    return {
+        "v": mesh.n_vertices,
+        "E": mesh.n_quads,
+        "theta_min": float(ang.min()) if ang.size else float("nan"),
+        "theta_max": float(ang.max()) if ang.size else float("nan"),
+        "alpha_min": float(ratio.min()) if ratio.size else float("nan"),
+        "alpha_avg": float(ratio.mean()) if ratio.size else float("nan"),
+        "irregular": irregular,
+        "angle_hist": np.histogram(ang, bins=bins, range=(0.0, 180.0)),
+        "ratio_hist": np.histogram(ratio, bins=20, range=(0.0, 1.0)),
+        "angles": ang,
+        "ratios": ratio,
+        "timings": {k: v for k, v in mesh.stats.items() if k.startswith("t_")},
+    }
+
+
+def table_row(q: dict) -> str:
+    """One Table-1 line: v, E, θmin, θmax, αmin, αavg."""
+    return (
+        f"v={q['v']} E={q['E']} theta_min={q['theta_min']:.2f} theta_max={q['theta_max']:.2f} "
+        f"alpha_min={q['alpha_min']:.3f} alpha_avg={q['alpha_avg']:.3f}"
+    )

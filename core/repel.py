@@ -1,0 +1,319 @@
+"""Repelling: move grid corners that are too close to the curves away from them (paper 2.2).
+
+With δ = ``delta`` × s (the paper's experimental δ = s/4):
+
+* **grid-aligned** (default): a curve segment with |slope| ≤ 1 is *horizontal*, the others are
+  *vertical*. A corner less than δ vertically from a horizontal segment spanning its x moves
+  vertically, away from it, until that distance is δ; likewise horizontally from vertical
+  segments. A corner exactly on a curve moves to the curve's outer side (its right), so that
+  curves lying on grid lines enlarge the meshed cells instead of leaving δ-wide strips inside.
+* **geometry-normal**: a corner closer than δ to the curves moves along the normal from its
+  closest curve point until it is exactly δ away.
+
+A corner that grid-aligned moves leave still too close to the curve (near a curve vertex where
+neither kind of segment spans it) is moved as in geometry-normal repelling. A corner that cannot
+be given clearance (pushed both ways, or closer than ``MIN_CORNER_CLEARANCE`` after moving, or
+moved across a curve) lies between curve pieces closer than the cell size: it is reported as a
+conflict so that the pipeline refines.
+
+Invariant handed on: every grid corner is at least ``MIN_CORNER_CLEARANCE`` × s from every curve,
+moved at most δ per axis (grid-aligned) or δ (normal), and on the same side of every curve as
+before.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from . import tolerances as tol
+from .geometry import closest_on_segments, points_near_segments
+
+
+@dataclass(frozen=True)
+class Repelled:
+    """Moved corners: ``keys (k,)`` packed lattice keys, ``xy (k, 2)`` new positions.
+
+    ``conflicts (c, 2)`` are positions of corners that could not be given clearance.
+    """
+
+    keys: np.ndarray
+    xy: np.ndarray
+    conflicts: np.ndarray
+
+
+def repel(
+    keys: np.ndarray,
+    xy: np.ndarray,
+    starts: np.ndarray,
+    ends: np.ndarray,
+    tree: shapely.STRtree,
+    size: float,
+    strategy: str = "grid",
+    delta: float = tol.DELTA,
+    guides: tuple[np.ndarray, np.ndarray] | None = None,
+    features: np.ndarray | None = None,
+) -> Repelled:
+    """Repel the candidate corners ``xy (k, 2)`` (lattice ``keys (k,)``) from the segments.
+
+    ``guides`` are extra axis-aligned segments ``(starts, ends)`` through the sharp vertices:
+    corners near them move grid-aligned (whatever the strategy), so that the cell sides around
+    a sharp vertex keep δ from it. A guide's right side is the side a corner exactly on it
+    takes. ``features (f, 2)`` are the sharp vertices: a corner within ``FEATURE_ZONE`` of one
+    may keep the smaller clearance ``MIN_CORNER_CLEARANCE_AT_FEATURE`` (inside an acute corner no
+    bounded move reaches the full clearance). Returns only the corners that moved.
+    """
+    d = delta * size
+    pi, sj = points_near_segments(tree, xy, d * (1.0 + 1e-9))
+    move = np.zeros_like(xy)
+    conflict = np.zeros(len(xy), dtype=bool)
+    if len(pi):
+        if strategy == "grid":
+            move, conflict = _grid_aligned(xy, pi, starts[sj], ends[sj], d, tol.ON_CURVE * size)
+        elif strategy == "normal":
+            move = _normal(xy, pi, starts[sj], ends[sj], d)
+        else:
+            raise ValueError(f"unknown repelling strategy {strategy!r}")
+    if guides is not None and len(guides[0]):
+        gtree = shapely.STRtree(shapely.linestrings(np.stack(guides, axis=1)))
+        gi, gj = points_near_segments(gtree, xy, d * (1.0 + 1e-9))
+        if len(gi):
+            gmove, gconf = _grid_aligned(
+                xy, gi, guides[0][gj], guides[1][gj], d, tol.ON_CURVE * size
+            )
+            both = (gmove != 0) & (move != 0)
+            opposite = np.any(both & (np.sign(gmove) != np.sign(move)), axis=1)
+            conflict |= gconf | opposite
+            move = np.where(np.abs(gmove) > np.abs(move), gmove, move)
+    new = xy + move
+
+    # Verify; where a corner is pushed both ways or still too close (in a narrow gap, inside an
+    # acute corner of the curve), take the best of a few bounded moves instead.
+    clearance = tol.MIN_CORNER_CLEARANCE * size
+    started_on = _on_curve(tree, xy, tol.ON_CURVE * size)
+    check = np.unique(pi) if len(pi) else np.zeros(0, np.int64)
+    ok = np.ones(len(xy), bool)
+    if len(check):
+        ok[check] = (
+            ~conflict[check]
+            & (_clearance(tree, new[check]) >= clearance)
+            & ~_crosses(tree, xy[check], new[check], started_on[check])
+        )
+    bad = np.zeros(len(xy), bool)
+    fix = np.flatnonzero(~ok)
+    if len(fix):
+        best, best_clear = _best_effort(tree, xy[fix], move[fix], started_on[fix], d)
+        new[fix] = best
+        required = np.full(len(fix), clearance)
+        if features is not None and len(features):
+            ftree = shapely.STRtree(shapely.points(features))
+            _, fd = ftree.query_nearest(
+                shapely.points(best), return_distance=True, all_matches=False
+            )
+            near_feature = fd <= tol.FEATURE_ZONE * size
+            required[near_feature] = tol.MIN_CORNER_CLEARANCE_AT_FEATURE * size
+        bad[fix] = best_clear < required
+    changed = np.any(new != xy, axis=1)
+    return Repelled(keys=keys[changed], xy=new[changed], conflicts=xy[bad])
+
+
+def _clearance(tree, xy):
+    """Distance from each point to the nearest segment in ``tree``."""
+    _, dist = tree.query_nearest(shapely.points(xy), return_distance=True, all_matches=False)
+    return dist
+
+
+def _crosses(tree, a, b, exempt):
+    """Whether the move a → b meets a curve (corners that started on a curve are exempt)."""
+    out = np.zeros(len(a), bool)
+    idx = np.flatnonzero(~exempt & np.any(a != b, axis=1))
+    if len(idx):
+        hit, _ = tree.query(
+            shapely.linestrings(np.stack([a[idx], b[idx]], axis=1)), predicate="intersects"
+        )
+        out[idx[np.unique(hit)]] = True
+    return out
+
+
+def _best_effort(tree, xy, move, started_on, d):
+    """The bounded move (≤ d) that leaves each point farthest from the curves.
+
+    Candidates: the computed move, and moves of d and d/2 along the eight grid directions.
+    Moves that cross a curve are discarded. Returns ``(positions, clearances)``.
+    """
+    r = 1.0 / np.sqrt(2.0)
+    dirs = np.array([(1, 0), (-1, 0), (0, 1), (0, -1), (r, r), (-r, r), (r, -r), (-r, -r)])
+    cand = [move] + [np.broadcast_to(f * d * u, move.shape) for f in (1.0, 0.5) for u in dirs]
+    best = xy.copy()
+    best_clear = np.full(len(xy), -1.0)
+    for m in cand:
+        p = xy + m
+        c = _clearance(tree, p)
+        c[_crosses(tree, xy, p, started_on)] = -1.0
+        better = c > best_clear + 1e-12
+        best[better] = p[better]
+        best_clear[better] = c[better]
+    return best, best_clear
+
+
+def _on_curve(tree, xy, eps):
+    i, _ = points_near_segments(tree, xy, eps)
+    out = np.zeros(len(xy), bool)
+    out[i] = True
+    return out
+
+
+def _grid_aligned(xy, pi, a, b, d, on_curve):
+    """Per-axis moves from horizontal and vertical segments; conflicts where pushes oppose."""
+    p = xy[pi]
+    seg = b - a
+    horizontal = np.abs(seg[:, 1]) <= np.abs(seg[:, 0])
+    # Outward side of a segment (the right of its direction, outside the meshed area):
+    right = np.column_stack([seg[:, 1], -seg[:, 0]])
+    n = len(xy)
+    up = np.zeros(n)
+    down = np.zeros(n)
+    left = np.zeros(n)
+    rightw = np.zeros(n)
+    for axis, mask in ((1, horizontal), (0, ~horizontal)):
+        other = 1 - axis
+        m = mask
+        lo = np.minimum(a[m, other], b[m, other])
+        hi = np.maximum(a[m, other], b[m, other])
+        pm = p[m]
+        spans = (pm[:, other] >= lo) & (pm[:, other] <= hi) & (hi > lo)
+        t = (pm[:, other] - a[m, other]) / np.where(hi > lo, b[m, other] - a[m, other], 1.0)
+        at = a[m, axis] + t * (b[m, axis] - a[m, axis])
+        gap = pm[:, axis] - at
+        sign = np.sign(gap)
+        sign = np.where(np.abs(gap) <= on_curve, np.sign(right[m, axis]), sign)
+        gap = np.where(np.abs(gap) <= on_curve, 0.0, gap)
+        need = np.where(spans & (np.abs(gap) < d), d - np.abs(gap), 0.0)
+        idx = pi[m]
+        pos = np.where(sign > 0, need, 0.0)
+        neg = np.where(sign < 0, need, 0.0)
+        if axis == 1:
+            np.maximum.at(up, idx, pos)
+            np.maximum.at(down, idx, neg)
+        else:
+            np.maximum.at(rightw, idx, pos)
+            np.maximum.at(left, idx, neg)
+    conflict = ((up > 0) & (down > 0)) | ((rightw > 0) & (left > 0))
+    move = np.column_stack([rightw - left, up - down])
+    move[conflict] = 0.0
+    return move, conflict
+
+
+def _normal(xy, pi, a, b, d):
+    """Move each point from its closest segment point to distance ``d`` along the normal."""
+    n = len(xy)
+    q, dist, _ = closest_on_segments(xy[pi], a, b)
+    order = np.lexsort((dist, pi))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = pi[order][1:] != pi[order][:-1]
+    best = order[first]
+    idx = pi[best]
+    qb, db = q[best], dist[best]
+    seg = (b - a)[best]
+    out_normal = np.column_stack([seg[:, 1], -seg[:, 0]])
+    out_normal /= np.linalg.norm(out_normal, axis=1, keepdims=True)
+    direction = np.where(
+        db[:, None] > 0, (xy[idx] - qb) / np.where(db > 0, db, 1.0)[:, None], out_normal
+    )
+    move = np.zeros((n, 2))
+    need = db < d
+    move[idx[need]] = qb[need] + d * direction[need] - xy[idx[need]]
+    return move
+
+
+def clear_features(
+    moved: Repelled,
+    grid,
+    features: np.ndarray,
+    tree: shapely.STRtree,
+    delta: float = tol.DELTA,
+) -> tuple[Repelled, np.ndarray]:
+    """Push the sides of the cell holding each sharp vertex to at least δ/2 from it.
+
+    A side closer than that to a sharp vertex would make sliver polygons around it. Both ends of
+    the side move along the side's normal, away from the vertex (keeping the side straight);
+    an end may travel at most ``1.5 δ`` from its lattice point in all and must keep
+    ``MIN_CORNER_CLEARANCE_AT_FEATURE`` from the curves. Where the sides cannot be pushed, the
+    vertex is so close to a side that the chord through the nearby crossing passes close to it:
+    it is *demoted* to a smooth vertex (the cut then checks that chord's deviation). This is a
+    loop over the sharp vertices, which are few.
+
+    Returns the moved corners and a ``(f,) bool`` mask of demoted features.
+    """
+    from .quadtree import pack
+
+    s = grid.size
+    want = 0.5 * delta * s
+    pos = dict(zip(moved.keys.tolist(), map(tuple, moved.xy)))
+
+    def corner(i, j):
+        k = int(pack(np.int64(i), np.int64(j)))
+        if k in pos:
+            return np.array(pos[k])
+        return grid.xy(np.array([i]), np.array([j]))[0]
+
+    conflicts = [moved.conflicts]
+    demoted = np.zeros(len(features), bool)
+    for fi, v in enumerate(features):
+        ci, cj = grid.cell_of(v[None, :])[0]
+        cell = None
+        for di in (0, -1, 1):
+            for dj in (0, -1, 1):
+                quad = [
+                    corner(ci + di + a, cj + dj + b) for a, b in ((0, 0), (1, 0), (1, 1), (0, 1))
+                ]
+                if _in_convex(v, quad):
+                    cell = (ci + di, cj + dj, quad)
+                    break
+            if cell is not None:
+                break
+        if cell is None:
+            conflicts.append(v[None, :])
+            continue
+        i0, j0, quad = cell
+        lattice = [(i0, j0), (i0 + 1, j0), (i0 + 1, j0 + 1), (i0, j0 + 1)]
+        updates = {}
+        for k in range(4):
+            a, b = quad[k], quad[(k + 1) % 4]
+            e = b - a
+            n = np.array([e[1], -e[0]]) / np.hypot(*e)  # outward normal of a CCW quad
+            dist = float(np.dot(v - a, -n))
+            if dist >= want:
+                continue
+            shift = (want - dist) * n
+            for end in (k, (k + 1) % 4):
+                li, lj = lattice[end]
+                new = quad[end] + shift
+                base = grid.xy(np.array([li]), np.array([lj]))[0]
+                clear = _clearance(tree, new[None, :])[0]
+                if (
+                    np.abs(new - base).max() > 1.5 * delta * s
+                    or clear < tol.MIN_CORNER_CLEARANCE_AT_FEATURE * s
+                ):
+                    demoted[fi] = True
+                    break
+                quad[end] = new
+                updates[int(pack(np.int64(li), np.int64(lj)))] = tuple(new)
+            if demoted[fi]:
+                break
+        if not demoted[fi]:
+            pos.update(updates)
+    keys = np.array(list(pos.keys()), dtype=np.int64)
+    xy = np.array(list(pos.values()), dtype=np.float64).reshape(-1, 2)
+    moved_out = Repelled(keys=keys, xy=xy, conflicts=np.concatenate(conflicts).reshape(-1, 2))
+    return moved_out, demoted
+
+
+def _in_convex(p, quad) -> bool:
+    for k in range(4):
+        a, b = quad[k], quad[(k + 1) % 4]
+        if (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) < 0:
+            return False
+    return True

@@ -1,0 +1,67 @@
+"""Every floating-point tolerance of the core, in one place, each with its reason.
+
+Lengths relative to the boundary cell size ``s`` are fractions of ``s``; absolute ones are
+relative to the domain's extent. Topology never compares floats: it uses integer keys.
+"""
+
+from __future__ import annotations
+
+#: Repelling distance as a fraction of the cell size: the paper's experimental choice δ = s/4.
+DELTA = 0.25
+
+#: After repelling, a grid corner must be at least this far (× s) from every curve. Grid-aligned
+#: repelling guarantees δ·cos(45°) ≈ 0.177 s from a curve of slope ≤ 1; the margin below that
+#: absorbs curve vertices near the corner. A closer corner means two curve pieces compete for
+#: it (a thin feature) and the cells are refined.
+MIN_CORNER_CLEARANCE = 0.12
+
+#: Near a sharp vertex (within FEATURE_ZONE × s) a corner may keep only this clearance (× s):
+#: inside an acute corner of the curve no move of at most δ gets farther from both branches.
+MIN_CORNER_CLEARANCE_AT_FEATURE = 0.03
+FEATURE_ZONE = 1.0
+
+#: A chord (the straight replacement of the curve inside a cell) may deviate from the curve by at
+#: most this (× s). Beyond it the cell is too coarse for the curve's curvature and is refined.
+#: A smooth arc of radius R and chord c deviates by c²/8R, so with chords up to √2·s this admits
+#: R ≥ s; a kink just below the default sharp angle (30°) deviates by up to ~0.23 s, which must
+#: pass, since refining cannot shrink a kink's deviation relative to the cell.
+MAX_CHORD_DEVIATION = 0.25
+
+#: A sharp (kept) curve vertex must be at least this far (× s) from the sides of its cell, or the
+#: polygons around it become slivers; closer means refine.
+MIN_FEATURE_CLEARANCE = 0.1
+
+#: A curve excursion that leaves a cell and comes back through the same side is dropped (the
+#: curve is replaced by its chord in the other cell) when it is shallower than this (× s); a
+#: deeper excursion is resolved by refinement.
+MAX_DROPPED_EXCURSION = 0.05
+
+#: Duplicate consecutive input points closer than this (× domain extent) are merged.
+DUPLICATE_POINT = 1e-9
+
+#: A loop whose area is below this (× extent²) is degenerate (zero-area).
+MIN_LOOP_AREA = 1e-12
+
+#: Coordinates beyond this magnitude are refused: float64 keeps ~16 digits, and the quadtree's
+#: integer keys need room for the cell count at the finest level.
+MAX_COORDINATE = 1e12
+
+#: The ratio extent / size may not exceed this: the finest-level integer coordinates must fit
+#: comfortably in int64 keys, and such a mesh would have ~1e14 elements anyway.
+MAX_EXTENT_OVER_SIZE = 2.0**24
+
+#: Convexity check on output quads: a corner's cross product must exceed this (× edge lengths),
+#: i.e. every angle is above ~0.06° and below ~179.94°.
+MIN_SIN_ANGLE = 1e-3
+
+#: A grid corner closer than this (× s) to a curve counts as lying on it, and is repelled to the
+#: curve's outer side; float noise must not decide which side a corner on a grid-line curve takes.
+ON_CURVE = 1e-9
+
+#: A chord must keep at least this (× s) from the corners of its cell, or the polygons beside it
+#: are slivers.
+MIN_CORNER_CHORD = 0.05
+
+#: At a sharp vertex, a wedge wider than this (degrees) is split by diagonals to cell corners, so
+#: that every polygon stays convex and the quads at the vertex stay below ~this angle.
+MAX_FEATURE_WEDGE = 150.0

@@ -1,0 +1,93 @@
+"""The command line (kept exactly: other tools call it), the writers and the SVG reader."""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import core
+from core.cli import main
+
+from .conftest import SAMPLES, sample_path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_cli_writes_json_obj_png_and_reports(tmp_path, capsys):
+    for ext in ("json", "obj", "png"):
+        out = tmp_path / f"m.{ext}"
+        rc = main(
+            ["mesh", str(SAMPLES / "flower.json"), "--size", "0.1", "-o", str(out), "--report"]
+        )
+        assert rc == 0 and out.stat().st_size > 0
+    text = capsys.readouterr().out
+    assert "theta_min=" in text and "alpha_avg=" in text and "timings:" in text
+    data = json.loads((tmp_path / "m.json").read_text())
+    assert set(data) == {"vertices", "quads", "regions"}
+    assert all(len(q) == 4 for q in data["quads"])
+    obj = (tmp_path / "m.obj").read_text().splitlines()
+    faces = [line for line in obj if line.startswith("f ")]
+    assert len(faces) == len(data["quads"]) and all(len(f.split()) == 5 for f in faces)
+    assert main(["report", str(tmp_path / "m.json")]) == 0
+
+
+def test_cli_bad_input_exits_nonzero_with_message(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"curves": [{"points": [[0, 0], [1, 1], [1, 0], [0, 1]]}]}))
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "core",
+            "mesh",
+            str(bad),
+            "--size",
+            "0.1",
+            "-o",
+            str(tmp_path / "o.json"),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert proc.returncode == 2
+    assert "touches or crosses itself" in proc.stderr
+    assert not (tmp_path / "o.json").exists()
+
+
+def test_svg_reader_applies_transforms_and_flips_y(tmp_path):
+    svg = tmp_path / "t.svg"
+    svg.write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg" width="100" height="100">'
+        '<g transform="translate(10,20) scale(2)"><rect x="0" y="0" width="10" height="5" '
+        'fill="black"/></g><rect width="100" height="100" fill="none"/></svg>'
+    )
+    d = core.Domain.from_svg(svg)
+    assert len(d.curves) == 1, "the invisible frame is skipped"
+    p = d.curves[0].points
+    assert np.allclose(p.min(axis=0), [10, -30]) and np.allclose(p.max(axis=0), [30, -20])
+
+
+def test_real_svg_icon_meshes():
+    d = core.Domain.load(sample_path("home_icon")).validated()
+    assert len(d.loops) == 2
+    mesh = core.quad_mesh(d, size=d.extent / 30)
+    assert mesh.n_quads > 100
+
+
+def test_core_never_imports_blender():
+    banned = {"bpy", "bmesh", "mathutils"}
+    for path in (ROOT / "core").rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name.split(".")[0] for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module.split(".")[0]]
+            assert not banned & set(names), f"{path} imports {names}"

@@ -1,0 +1,163 @@
+"""Bad input: one test per case, each expecting its own error and a message that says where."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import core
+from core import Curve, Domain, InvalidDomainError, InvalidOptionError
+from core.domain import circle
+
+from .conftest import square
+
+
+def mesh(curves, **kw):
+    return core.quad_mesh(Domain(curves=curves), **kw)
+
+
+def test_nan_coordinate_names_curve_and_point():
+    p = square()
+    p[2, 1] = math.nan
+    with pytest.raises(InvalidDomainError, match=r"curve 0, point 2 .*finite"):
+        mesh([p])
+
+
+def test_infinite_coordinate():
+    p = square()
+    p[1, 0] = math.inf
+    with pytest.raises(InvalidDomainError, match=r"curve 0, point 1"):
+        mesh([p])
+
+
+def test_fewer_than_three_distinct_points():
+    with pytest.raises(InvalidDomainError, match=r"curve 0 has 2 distinct point\(s\)"):
+        mesh([np.array([[0, 0], [1, 0], [1, 0], [0, 0.0]])])
+
+
+def test_zero_length_loop():
+    with pytest.raises(InvalidDomainError, match=r"curve 1 has 1 distinct point"):
+        mesh([square(), np.array([[5, 5], [5, 5], [5, 5.0]])])
+    with pytest.raises(InvalidDomainError, match=r"zero extent"):
+        mesh([np.array([[1, 1], [1, 1], [1, 1.0]])])
+
+
+def test_zero_area_loop():
+    with pytest.raises(InvalidDomainError, match=r"curve 0 encloses zero area"):
+        mesh([np.array([[0, 0], [1, 0], [2, 0.0]])])
+
+
+def test_self_crossing_loop_says_where():
+    bowtie = np.array([[0, 0], [1, 1], [1, 0], [0, 1.0]])
+    with pytest.raises(
+        InvalidDomainError, match=r"curve 0 touches or crosses itself near \(0\.5, 0\.5\)"
+    ):
+        mesh([bowtie])
+
+
+def test_self_touching_loop():
+    touching = np.array([[0, 0], [2, 0], [2, 2], [1, 0], [0, 2.0]])
+    with pytest.raises(
+        InvalidDomainError, match=r"curve 0 touches or crosses itself near \(1, 0\)"
+    ):
+        mesh([touching])
+
+
+def test_duplicate_consecutive_points_are_merged():
+    p = square()
+    doubled = np.repeat(p, 2, axis=0)
+    closed = np.vstack([p, p[:1]])  # repeats its first point
+    for pts in (doubled, closed):
+        d = Domain(curves=[pts]).validated()
+        assert len(d.loops[0]) == 4
+        assert d.area == pytest.approx(1.0)
+
+
+def test_loops_that_cross_are_refused_with_the_place():
+    with pytest.raises(InvalidDomainError, match=r"curves 0 and 1 touch or cross near"):
+        mesh([circle(1.0, 64), circle(1.0, 64, (1.0, 0.0))])
+
+
+def test_open_curve_is_refused_with_the_gap():
+    with pytest.raises(InvalidDomainError, match=r"curve 0 is open \(its ends are 1 apart\)"):
+        mesh([Curve(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), closed=False)])
+
+
+def test_absurd_coordinates():
+    with pytest.raises(InvalidDomainError, match=r"magnitude 1e\+15"):
+        mesh([square(1.0, (1e15, 0.0))])
+
+
+def test_absurdly_small_size():
+    with pytest.raises(InvalidOptionError, match=r"absurdly small"):
+        mesh([square()], size=1e-12)
+
+
+def test_bad_options():
+    for kw, msg in [
+        ({"size": -1.0}, "size must be a positive"),
+        ({"repel": "x"}, "repel must be"),
+        ({"grading": 0}, "grading must be"),
+        ({"sharp_angle": 200}, "sharp_angle"),
+        ({"delta": 0.9}, "delta must be"),
+    ]:
+        with pytest.raises(InvalidOptionError, match=msg):
+            mesh([square()], **kw)
+
+
+def test_max_elements_refuses_before_work():
+    with pytest.raises(core.TooManyElementsError, match=r"max_elements=1,000.*size of at least"):
+        mesh([circle()], size=0.001, max_elements=1000)
+
+
+def test_empty_domain():
+    with pytest.raises(InvalidDomainError, match="no curves"):
+        core.quad_mesh(Domain(curves=[]))
+
+
+def test_bad_json(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(InvalidDomainError, match="not valid JSON"):
+        Domain.from_json(bad)
+    nocurves = tmp_path / "nocurves.json"
+    nocurves.write_text(json.dumps({"points": []}))
+    with pytest.raises(InvalidDomainError, match='"curves" list'):
+        Domain.from_json(nocurves)
+    shape = tmp_path / "shape.json"
+    shape.write_text(json.dumps({"curves": [{"points": [[0, 0, 0], [1, 0, 0]]}]}))
+    with pytest.raises(InvalidDomainError, match=r"curve 0: expected a list of \[x, y\] pairs"):
+        Domain.from_json(shape)
+
+
+def test_unknown_format(tmp_path):
+    with pytest.raises(InvalidDomainError, match="unknown domain format"):
+        Domain.load(tmp_path / "x.dxf")
+
+
+def test_errors_are_value_errors():
+    assert issubclass(core.QuadMeshError, ValueError)
+    for cls in (
+        InvalidDomainError,
+        InvalidOptionError,
+        core.TooManyElementsError,
+        core.UnresolvedFeatureError,
+    ):
+        assert issubclass(cls, core.QuadMeshError)
+
+
+def test_input_arrays_are_not_modified():
+    p = square()
+    before = p.copy()
+    core.quad_mesh(Domain(curves=[p]), size=0.2)
+    assert np.array_equal(p, before)
+
+
+def test_unresolvable_gap_names_the_place():
+    outer = square(2.0)
+    hole = square(1.0, (0.5, 1e-5))  # a gap of 1e-5 between the hole and the outline
+    with pytest.raises(core.UnresolvedFeatureError, match=r"near \(.*\).*min_size 0\.0125"):
+        core.quad_mesh(Domain(curves=[outer, hole]), size=0.1, min_size=0.0125)

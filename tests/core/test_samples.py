@@ -1,0 +1,61 @@
+"""Every sample domain at three sizes: the invariants, and the angle bounds of paper section 3."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import core
+from core.mesh import CUT, DEFORMED, TEMPLATE
+from core.quality import corner_angles
+
+from .conftest import SHARP, SIZES, SMOOTH
+from .invariants import assert_valid_mesh
+
+CASES = [(name, i) for name in SMOOTH + SHARP for i in range(3)]
+
+
+@pytest.fixture(scope="module")
+def meshes(domains):
+    cache = {}
+
+    def get(name, i):
+        if (name, i) not in cache:
+            d = domains[name]
+            cache[(name, i)] = core.quad_mesh(d, size=d.extent * SIZES[name][i])
+        return cache[(name, i)]
+
+    return get
+
+
+@pytest.mark.parametrize("name,i", CASES)
+def test_sample_mesh_is_valid(domains, meshes, name, i):
+    mesh = meshes(name, i)
+    assert_valid_mesh(mesh, domains[name])
+    assert mesh.size <= domains[name].extent * SIZES[name][i] * (1 + 1e-12)
+
+
+@pytest.mark.parametrize("name,i", CASES)
+def test_template_quads_are_within_45_135(meshes, name, i):
+    mesh = meshes(name, i)
+    ang = corner_angles(mesh.corners())[mesh.origin == TEMPLATE]
+    assert len(ang) > 0
+    assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
+
+
+@pytest.mark.parametrize("name,i", [(n, i) for n in SMOOTH for i in range(3)])
+def test_smooth_domains_meet_the_papers_deformed_and_cut_bounds(domains, meshes, name, i):
+    """Deformed uncut cells stay within the paper's bound for moved squares (section 3.2,
+    boundary-normal moves, which bound the grid-aligned ones and the fallback moves near bends:
+    [48.67°, 148.8°]; midpoint subdivision only improves on it); corners where the curve
+    crosses a side stay above the notes-E bound arctan(2δ/s) = 26.57°, less the few degrees the
+    chord may turn from the curve's own direction inside a cell."""
+    mesh = meshes(name, i)
+    ang = corner_angles(mesh.corners())
+    deformed = ang[mesh.origin == DEFORMED]
+    if len(deformed):
+        assert deformed.min() >= 48.67 and deformed.max() <= 148.8
+    nodes = assert_valid_mesh(mesh, domains[name])["boundary_nodes"]
+    at_node = np.isin(mesh.quads, nodes) & (mesh.origin == CUT)[:, None]
+    assert ang[at_node].min() >= 22.0
+    assert ang.max() < 180.0

@@ -1,0 +1,48 @@
+"""The two-refinement templates as data (paper 2.4, notes D): each entry checked on its own."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.quality import corner_angles
+from core.templates import _OFFSET, E_BIT, N_BIT, S_BIT, TEMPLATES, W_BIT
+
+# Side bits → the local midpoint node on that side (mS=4, mE=5, mN=6, mW=7).
+SIDE_NODE = {S_BIT: 4, E_BIT: 5, N_BIT: 6, W_BIT: 7}
+
+
+def quads_of(bits):
+    loc = np.asarray(TEMPLATES[bits])
+    return _OFFSET[loc].astype(float) / 2.0  # unit square, (q, 4, 2)
+
+
+def test_exactly_the_eight_even_patterns():
+    even = [b for b in range(16) if bin(b).count("1") % 2 == 0]
+    assert sorted(TEMPLATES) == even
+
+
+@pytest.mark.parametrize("bits", sorted(TEMPLATES))
+def test_template_tiles_the_square_ccw_within_45_135(bits):
+    c = quads_of(bits)
+    x, y = c[..., 0], c[..., 1]
+    area = 0.5 * (x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y).sum(axis=1)
+    assert np.all(area > 0), "not counter-clockwise"
+    assert area.sum() == pytest.approx(1.0)
+    ang = corner_angles(c)
+    assert ang.min() >= 45 - 1e-9 and ang.max() <= 135 + 1e-9
+
+
+@pytest.mark.parametrize("bits", sorted(TEMPLATES))
+def test_template_uses_exactly_the_split_sides(bits):
+    used = set(np.asarray(TEMPLATES[bits]).ravel().tolist())
+    for bit, node in SIDE_NODE.items():
+        assert (node in used) == bool(bits & bit)
+
+
+@pytest.mark.parametrize("bits", sorted(TEMPLATES))
+def test_template_is_conforming_inside(bits):
+    q = np.asarray(TEMPLATES[bits])
+    e = np.sort(np.stack([q, np.roll(q, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    _, cnt = np.unique(e, axis=0, return_counts=True)
+    assert cnt.max() <= 2

@@ -1,0 +1,64 @@
+"""``make demo``: mesh the sample domains, write pictures to ``out/``, print Table-1 rows.
+
+The sizes are chosen so that the paper's five domains come out near the element counts of the
+paper's Table 1; the table printed is Markdown, ready for the README.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import core
+from core.mesh import ORIGIN_NAMES
+from core.quality import corner_angles
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLES = ROOT / "samples"
+OUT = ROOT / "out"
+
+#: (sample, size as a fraction of the extent, the paper's Table-1 row or None)
+RUNS = [
+    ("flower", 1 / 85, (4150, 4130, 45, 135, 0.107, 0.705)),
+    ("face", 1 / 70, (3580, 3496, 45, 135, 0.332, 0.714)),
+    ("cat", 1 / 95, (5466, 5417, 45, 135, 0.132, 0.709)),
+    ("lake", 1 / 970, (153997, 153964, 45, 135, 0.064, 0.718)),
+    ("two_circles", 1 / 88, (3220, 3190, 45, 135, 0.108, 0.690)),
+    ("circle", 1 / 40, None),
+    ("annulus", 1 / 40, None),
+    ("square", 1 / 20, None),
+    ("lshape", 1 / 20, None),
+    ("text", 1 / 120, None),
+    ("home_icon", 1 / 60, None),
+]
+
+
+def main() -> None:
+    OUT.mkdir(exist_ok=True)
+    print(
+        "| domain | size | v | E | θmin | θmax | αmin | αavg | worst angle from | time | paper (v, E, θmin, θmax, αmin, αavg) |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for name, frac, paper in RUNS:
+        path = SAMPLES / (f"{name}.svg" if name == "home_icon" else f"{name}.json")
+        domain = core.Domain.load(path).validated()
+        size = domain.extent * frac
+        t = time.perf_counter()
+        mesh = core.quad_mesh(domain, size=size)
+        elapsed = time.perf_counter() - t
+        q = core.quality(mesh)
+        worst = ORIGIN_NAMES[int(mesh.origin[corner_angles(mesh.corners()).min(axis=1).argmin()])]
+        mesh.write(OUT / f"{name}.png")
+        mesh.write(OUT / f"{name}.json")
+        used = f"{mesh.size:.4g}" + (f" (asked {size:.4g})" if mesh.stats["refinements"] else "")
+        ref = ", ".join(str(x) for x in paper) if paper else ""
+        print(
+            f"| {name} | {used} | {q['v']} | {q['E']} | {q['theta_min']:.1f}° | "
+            f"{q['theta_max']:.1f}° | {q['alpha_min']:.3f} | {q['alpha_avg']:.3f} | {worst} | "
+            f"{elapsed * 1000:.0f} ms | {ref} |"
+        )
+    print(f"\npictures and meshes in {OUT.relative_to(ROOT)}/")
+
+
+if __name__ == "__main__":
+    main()
