@@ -12,24 +12,28 @@ relies on:
 * each loop is oriented so that the meshed area lies on its **left** (outer boundaries
   counter-clockwise, holes clockwise).
 
-Duplicate consecutive points (and a closing point that repeats the first) are merged; this is the
-only repair. Everything else wrong is a :class:`~core.errors.InvalidDomainError` that says what
+Two repairs are made, and logged: duplicate consecutive points (and a closing point that
+repeats the first) are merged, and a part of a loop with zero width (a spike that retraces
+itself, as font outlines have) is dropped when the loop's area is unchanged. Everything else wrong is a :class:`~core.errors.InvalidDomainError` that says what
 and where.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import shapely
-from shapely.validation import explain_validity
+from shapely.validation import explain_validity, make_valid
 
 from . import tolerances as tol
 from .errors import InvalidDomainError
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -257,6 +261,9 @@ def _validate(domain: Domain) -> ValidDomain:
             )
         ring = shapely.LinearRing(p)
         if not ring.is_simple:
+            p = _drop_zero_width_parts(p, i, extent)
+            ring = shapely.LinearRing(p)
+        if not ring.is_simple:
             reason = explain_validity(shapely.Polygon(p))
             where = reason.split("[", 1)[-1].rstrip("]") if "[" in reason else ""
             raise InvalidDomainError(
@@ -296,6 +303,27 @@ def _validate(domain: Domain) -> ValidDomain:
         poly = shapely.Polygon(p)
         region = region.union(poly) if d % 2 == 0 else region.difference(poly)
     return ValidDomain(loops=tuple(oriented), region=region, extent=extent, bounds=domain.bounds)
+
+
+def _drop_zero_width_parts(p: np.ndarray, i: int, extent: float) -> np.ndarray:
+    """Repair a loop whose only fault is a part of zero width (a spike that retraces itself).
+
+    Font outlines carry these (Blender's built-in font draws the tail of "Q" that way). When the
+    valid interpretation of the loop is one polygon without holes and with the loop's own area,
+    the loop is replaced by that polygon's outline; otherwise it is returned unchanged and the
+    caller reports the self-crossing.
+    """
+    valid = make_valid(shapely.Polygon(p))
+    parts = [g for g in getattr(valid, "geoms", [valid]) if g.area > 0]
+    if len(parts) != 1 or parts[0].geom_type != "Polygon" or len(parts[0].interiors):
+        return p
+    if abs(parts[0].area - abs(_signed_area(p))) > tol.MIN_LOOP_AREA * extent * extent:
+        return p
+    q = np.asarray(parts[0].exterior.coords)[:-1]
+    if (_signed_area(q) > 0) != (_signed_area(p) > 0):
+        q = q[::-1].copy()
+    log.warning("curve %d: dropped a zero-width part (a spike that retraces itself)", i)
+    return q
 
 
 def circle(radius: float = 1.0, n: int = 128, center=(0.0, 0.0)) -> np.ndarray:

@@ -161,3 +161,18 @@ def test_unresolvable_gap_names_the_place():
     hole = square(1.0, (0.5, 1e-5))  # a gap of 1e-5 between the hole and the outline
     with pytest.raises(core.UnresolvedFeatureError, match=r"near \(.*\).*min_size 0\.0125"):
         core.quad_mesh(Domain(curves=[outer, hole]), size=0.1, min_size=0.0125)
+
+
+def test_zero_width_spike_is_dropped_and_logged(caplog):
+    """A loop that retraces part of itself (Blender's font draws "Q" so) keeps its area."""
+    spike = np.array([[0, 0], [1, 0], [1, 0.5], [1.8, 0.5], [1, 0.5], [1, 1], [0, 1.0]])
+    d = Domain(curves=[spike]).validated()
+    assert "zero-width" in caplog.text
+    assert d.area == pytest.approx(1.0)
+    assert shapely_simple(d.loops[0])
+
+
+def shapely_simple(p):
+    import shapely
+
+    return shapely.LinearRing(p).is_simple

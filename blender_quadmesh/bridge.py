@@ -1,0 +1,258 @@
+"""Blender data ↔ core arrays: the only module that reads curve data or writes mesh data.
+
+Reading: Bézier splines are sampled at the curve's own resolution (the points ``to_mesh()``
+would give), poly splines point by point, NURBS and anything else through the evaluated mesh;
+text objects through their evaluated curve; mesh objects through their wire edges, or else the
+boundary of their faces. Everything is in object-local space, fitted to one plane (non-planar
+input is refused with the measured deviation), and handed to the core as 2-D loops.
+
+Writing: one new mesh object per input, in the input's collections and with its transform, built
+with bulk ``foreach_set`` writes (no per-element Python loops), with face attributes
+``quadmesh_region`` (int) and ``quadmesh_quality`` (float, the face's smallest angle in degrees),
+and boundary and region-border edges marked sharp and as seams.
+"""
+
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+from .core import Curve, Domain, InvalidDomainError
+from .core.quality import min_angles
+
+SUPPORTED = {"CURVE", "FONT", "MESH"}
+
+#: Points farther than this (× the outline's extent) from their best-fit plane make the outline
+#: non-planar. Text and curves drawn in Blender are flat to float precision.
+PLANARITY = 1e-5
+
+
+@dataclass
+class Outline:
+    """A planar outline: ``domain`` in plane coordinates, and the frame to map back.
+
+    A plane point (u, v) is at ``origin + u * axis_u + v * axis_v`` in object-local space.
+    ``scale`` is the object's world scale along the plane (for sizes given in world units).
+    """
+
+    domain: Domain
+    origin: np.ndarray
+    axis_u: np.ndarray
+    axis_v: np.ndarray
+    scale: float
+
+
+def read_outline(ob, depsgraph) -> Outline:
+    """Read ``ob`` (CURVE, FONT or MESH) as a planar outline; raise a core error if unusable."""
+    if ob.type == "MESH":
+        loops = _mesh_loops(ob.data)
+    elif ob.type == "FONT":
+        ob_eval = ob.evaluated_get(depsgraph)
+        curve = ob_eval.to_curve(depsgraph, apply_modifiers=False)
+        try:
+            loops = _curve_loops(curve, ob_eval, depsgraph)
+        finally:
+            ob_eval.to_curve_clear()
+        if not loops:
+            raise InvalidDomainError("the text object has no characters with outlines to fill")
+    else:
+        loops = _curve_loops(ob.data, ob.evaluated_get(depsgraph), depsgraph)
+    if not loops:
+        raise InvalidDomainError(f"{ob.name} has no splines or edge loops to fill")
+    return _planar(loops, ob)
+
+
+def _bezier(points, resolution: int, cyclic: bool) -> np.ndarray:
+    """Sample a Bézier spline exactly as Blender's ``interpolate_bezier`` does, vectorised."""
+    n = len(points)
+    co, hl, hr = (np.empty(n * 3) for _ in range(3))
+    points.foreach_get("co", co)
+    points.foreach_get("handle_left", hl)
+    points.foreach_get("handle_right", hr)
+    co, hl, hr = co.reshape(-1, 3), hl.reshape(-1, 3), hr.reshape(-1, 3)
+    a = np.arange(n if cyclic else n - 1)
+    b = (a + 1) % n
+    t = (np.arange(resolution) / resolution)[None, :, None]
+    p0, h0, h1, p1 = co[a, None], hr[a, None], hl[b, None], co[b, None]
+    pts = (
+        (1 - t) ** 3 * p0 + 3 * (1 - t) ** 2 * t * h0 + 3 * (1 - t) * t**2 * h1 + t**3 * p1
+    ).reshape(-1, 3)
+    return pts if cyclic else np.vstack([pts, co[-1:]])
+
+
+def _curve_loops(curve, ob_eval, depsgraph) -> list:
+    loops = []
+    needs_mesh = False
+    for spline in curve.splines:
+        if spline.type == "BEZIER":
+            pts = _bezier(spline.bezier_points, max(1, spline.resolution_u), spline.use_cyclic_u)
+        elif spline.type == "POLY":
+            raw = np.empty(len(spline.points) * 4)
+            spline.points.foreach_get("co", raw)
+            pts = raw.reshape(-1, 4)[:, :3]
+        else:
+            needs_mesh = True
+            continue
+        loops.append((pts, bool(spline.use_cyclic_u)))
+    if needs_mesh:
+        # NURBS are only available evaluated: take the evaluated mesh's edge loops instead.
+        me = ob_eval.to_mesh()
+        try:
+            loops = _mesh_loops(me)
+        finally:
+            ob_eval.to_mesh_clear()
+    return loops
+
+
+def _mesh_loops(me) -> list:
+    """Closed loops of a mesh's wire edges (or, if it has none, of its face boundary)."""
+    ne = len(me.edges)
+    if ne == 0:
+        return []
+    ev = np.empty(ne * 2, np.int64)
+    me.edges.foreach_get("vertices", ev)
+    ev = ev.reshape(-1, 2)
+    uses = np.zeros(ne, np.int64)
+    if len(me.loops):
+        le = np.empty(len(me.loops), np.int64)
+        me.loops.foreach_get("edge_index", le)
+        uses = np.bincount(le, minlength=ne)
+    chosen = ev[uses == 0] if np.any(uses == 0) else ev[uses == 1]
+    co = np.empty(len(me.vertices) * 3)
+    me.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    degree = np.bincount(chosen.ravel(), minlength=len(co))
+    if np.any(degree > 2):
+        v = int(np.flatnonzero(degree > 2)[0])
+        raise InvalidDomainError(
+            f"vertex {v} joins {degree[v]} outline edges: an edge-loop mesh must be closed "
+            "loops, each vertex on exactly two edges"
+        )
+    neighbours = {}
+    for a, b in chosen.tolist():
+        neighbours.setdefault(a, []).append(b)
+        neighbours.setdefault(b, []).append(a)
+    loops, seen = [], set()
+    for start in neighbours:
+        if start in seen:
+            continue
+        # Walk from an end if the chain is open, so the whole chain is one curve.
+        ends = [v for v in _component(neighbours, start) if len(neighbours[v]) == 1]
+        first = ends[0] if ends else start
+        chain, prev, cur = [first], None, first
+        seen.add(first)
+        while True:
+            nxt = [w for w in neighbours[cur] if w != prev and w not in seen]
+            if not nxt:
+                break
+            prev, cur = cur, nxt[0]
+            chain.append(cur)
+            seen.add(cur)
+        loops.append((co[chain], not ends))
+    return loops
+
+
+def _component(neighbours, start):
+    stack, comp = [start], {start}
+    while stack:
+        v = stack.pop()
+        for w in neighbours[v]:
+            if w not in comp:
+                comp.add(w)
+                stack.append(w)
+    return comp
+
+
+def _planar(loops, ob) -> Outline:
+    pts = np.concatenate([p for p, _ in loops])
+    origin = pts.mean(axis=0)
+    extent = float(np.ptp(pts, axis=0).max()) or 1.0
+    _, _, vt = np.linalg.svd(pts - origin, full_matrices=False)
+    normal = vt[2]
+    if abs(normal[2]) > 1.0 - 1e-9:  # in the local XY plane: keep its axes exactly
+        axis_u, axis_v = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+        normal = np.array([0, 0, 1.0])
+    else:
+        if normal[2] < 0:
+            normal = -normal
+        axis_u = vt[0]
+        axis_v = np.cross(normal, axis_u)
+    deviation = float(np.abs((pts - origin) @ normal).max())
+    if deviation > PLANARITY * extent:
+        raise InvalidDomainError(
+            f"{ob.name} is not planar: its points are up to {deviation:.4g} from their best-fit "
+            f"plane (allowed {PLANARITY * extent:.2g}); flatten it or fill a planar outline"
+        )
+    curves = []
+    for p, closed in loops:
+        uv = np.column_stack([(p - origin) @ axis_u, (p - origin) @ axis_v])
+        curves.append(Curve(uv, closed))
+    m = np.array(ob.matrix_world)[:3, :3]
+    scale = float(np.sqrt(np.linalg.norm(m @ axis_u) * np.linalg.norm(m @ axis_v))) or 1.0
+    return Outline(Domain(curves=tuple(curves)), origin, axis_u, axis_v, scale)
+
+
+def write_mesh(ob, outline: Outline, mesh, region_materials: bool = False):
+    """Create ``<name>_quads`` beside ``ob`` from a core ``QuadMesh``; return the new object."""
+    xyz = (
+        outline.origin[None, :]
+        + mesh.vertices[:, :1] * outline.axis_u[None, :]
+        + mesh.vertices[:, 1:2] * outline.axis_v[None, :]
+    )
+    me = bpy.data.meshes.new(f"{ob.name}_quads")
+    nv, nf = len(xyz), mesh.n_quads
+    me.vertices.add(nv)
+    me.loops.add(4 * nf)
+    me.polygons.add(nf)
+    me.attributes["position"].data.foreach_set("vector", xyz.astype(np.float32).ravel())
+    corners = mesh.quads.astype(np.int32).ravel()
+    corner_vert = me.attributes.get(".corner_vert")  # internal, but in 4.2 and 5.0; faster
+    if corner_vert is not None:
+        corner_vert.data.foreach_set("value", corners)
+    else:
+        me.loops.foreach_set("vertex_index", corners)
+    me.polygons.foreach_set("loop_start", np.arange(0, 4 * nf, 4, dtype=np.int32))
+    me.update(calc_edges=True)
+
+    region = me.attributes.new("quadmesh_region", "INT", "FACE")
+    region.data.foreach_set("value", mesh.regions.astype(np.int32))
+    quality = me.attributes.new("quadmesh_quality", "FLOAT", "FACE")
+    quality.data.foreach_set("value", min_angles(mesh).astype(np.float32))
+    _mark_borders(me, mesh)
+    if region_materials:
+        for r in np.unique(mesh.regions).tolist():
+            mat = bpy.data.materials.get(f"QuadMesh region {r}") or bpy.data.materials.new(
+                f"QuadMesh region {r}"
+            )
+            me.materials.append(mat)
+        index = np.searchsorted(np.unique(mesh.regions), mesh.regions).astype(np.int32)
+        me.polygons.foreach_set("material_index", index)
+    me.validate(clean_customdata=False)
+
+    new = bpy.data.objects.new(me.name, me)
+    for collection in ob.users_collection:
+        collection.objects.link(new)
+    new.matrix_world = ob.matrix_world.copy()
+    return new
+
+
+def _mark_borders(me, mesh) -> None:
+    """Boundary and region-border edges: sharp and seams (bulk, via the RNA flags)."""
+    ne = len(me.edges)
+    ev = np.empty(ne * 2, np.int64)
+    me.edges.foreach_get("vertices", ev)
+    ev = np.sort(ev.reshape(-1, 2), axis=1)
+    q = mesh.quads
+    e = np.sort(np.stack([q, np.roll(q, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    face = np.repeat(np.arange(len(q)), 4)
+    n = np.int64(len(mesh.vertices))
+    key = e[:, 0] * n + e[:, 1]
+    order = np.argsort(key)
+    key, face = key[order], face[order]
+    uk, first, count = np.unique(key, return_index=True, return_counts=True)
+    border = count == 1
+    two = np.flatnonzero(count == 2)
+    border[two] = mesh.regions[face[first[two]]] != mesh.regions[face[first[two] + 1]]
+    flags = np.isin(ev[:, 0] * n + ev[:, 1], uk[border])
+    me.edges.foreach_set("use_edge_sharp", flags)
+    me.edges.foreach_set("use_seam", flags)

@@ -1,0 +1,60 @@
+"""Read back what a user sees: the written mesh's faces, angles and area, in world space."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def faces_and_world_positions(ob):
+    me = ob.data
+    sizes = np.empty(len(me.polygons), np.int64)
+    me.polygons.foreach_get("loop_total", sizes)
+    co = np.empty(len(me.vertices) * 3)
+    me.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    m = np.array(ob.matrix_world)
+    world = co @ m[:3, :3].T + m[:3, 3]
+    corners = np.empty(len(me.loops), np.int64)
+    me.loops.foreach_get("vertex_index", corners)
+    return sizes, world, corners
+
+
+def quad_angles_and_area(ob):
+    """``(F, 4)`` interior angles in degrees and the total area, from the written mesh."""
+    sizes, world, corners = faces_and_world_positions(ob)
+    assert np.all(sizes == 4), "not all quads"
+    q = world[corners.reshape(-1, 4)]
+    prev = np.roll(q, 1, axis=1) - q
+    nxt = np.roll(q, -1, axis=1) - q
+    cos = np.einsum("fkd,fkd->fk", prev, nxt) / (
+        np.linalg.norm(prev, axis=2) * np.linalg.norm(nxt, axis=2)
+    )
+    ang = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+    a = np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0]) + np.cross(
+        q[:, 2] - q[:, 0], q[:, 3] - q[:, 0]
+    )
+    area = 0.5 * np.linalg.norm(a, axis=1).sum()
+    return ang, float(area)
+
+
+def snapshot(bpy):
+    """Everything a fill may not change: objects, their data and transforms, selection."""
+    out = {}
+    for ob in bpy.data.objects:
+        data = ob.data
+        key = (ob.type, data.name if data else None, tuple(map(tuple, ob.matrix_world)))
+        if ob.type == "CURVE":
+            pts = []
+            for sp in data.splines:
+                for p in sp.bezier_points:
+                    pts.append(tuple(p.co))
+                for p in sp.points:
+                    pts.append(tuple(p.co))
+            key += (tuple(pts),)
+        elif ob.type == "MESH":
+            key += (len(data.vertices), len(data.edges), len(data.polygons))
+        elif ob.type == "FONT":
+            key += (data.body,)
+        out[ob.name] = key
+    out["__meshes__"] = sorted(m.name for m in bpy.data.meshes)
+    return out

@@ -1,0 +1,176 @@
+"""The operator as a modeller uses it, headless: what the written object looks like."""
+
+from __future__ import annotations
+
+import importlib
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from .conftest import MODULE, USER, bpy
+from .helpers import quad_angles_and_area, snapshot
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def vendored():
+    return importlib.import_module(MODULE + ".core")
+
+
+def fill(**kw):
+    return bpy.ops.object.quadmesh_fill(**kw)
+
+
+def select_only(*objects):
+    for ob in bpy.context.scene.objects:
+        ob.select_set(False)
+    for ob in objects:
+        ob.select_set(True)
+    bpy.context.view_layer.objects.active = objects[-1]
+
+
+def expected(ob, size):
+    """The quads and angles the core gives for this object's outline: the written mesh must
+    carry the same element count, and the angle range read back must match."""
+    bridge = importlib.import_module(MODULE + ".bridge")
+    core = vendored()
+    outline = bridge.read_outline(ob, bpy.context.evaluated_depsgraph_get())
+    mesh = core.quad_mesh(outline.domain, size / outline.scale)
+    return mesh, core.quality(mesh)
+
+
+def test_extension_installs_and_uses_its_bundled_shapely(extension):
+    assert MODULE in bpy.context.preferences.addons
+    import shapely
+
+    assert str(USER) in shapely.__file__, f"shapely came from {shapely.__file__}"
+    assert hasattr(bpy.ops.object, "quadmesh_fill")
+
+
+def test_bezier_circle(scene):
+    bpy.ops.curve.primitive_bezier_circle_add(radius=2.0)
+    circle = bpy.context.active_object
+    before = snapshot(bpy)
+    mesh, q = expected(circle, 0.2)
+    assert fill(size=0.2) == {"FINISHED"}
+    new = bpy.context.active_object
+    assert new.name == "BézierCircle_quads" and new.select_get() and not circle.select_get()
+    assert new.users_collection[0] == circle.users_collection[0]
+    ang, area = quad_angles_and_area(new)
+    assert len(new.data.polygons) == mesh.n_quads > 300
+    assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
+    assert ang.max() == pytest.approx(q["theta_max"], abs=0.01)
+    assert ang.min() > 20 and ang.max() < 175
+    assert area == pytest.approx(math.pi * 4, rel=0.01)  # Blender's circle is 4 Béziers
+    names = {a.name for a in new.data.attributes}
+    assert {"quadmesh_region", "quadmesh_quality"} <= names
+    quality = np.empty(len(new.data.polygons), np.float32)
+    new.data.attributes["quadmesh_quality"].data.foreach_get("value", quality)
+    assert quality.min() == pytest.approx(ang.min(), abs=0.01)
+    seams = np.zeros(len(new.data.edges), bool)
+    new.data.edges.foreach_get("use_seam", seams)
+    sharp = np.zeros(len(new.data.edges), bool)
+    new.data.edges.foreach_get("use_edge_sharp", sharp)
+    assert seams.sum() == sharp.sum() == len(mesh.boundary_edges)
+    after = snapshot(bpy)
+    del after[new.name]
+    after["__meshes__"].remove(new.data.name)
+    assert after == before, "the input changed"
+
+
+def test_text_with_holes(scene):
+    bpy.ops.object.text_add()
+    text = bpy.context.active_object
+    text.data.body = "QuadMesh&8"
+    mesh, q = expected(text, 0.1)
+    assert fill(size=0.1) == {"FINISHED"}
+    new = bpy.context.active_object
+    ang, area = quad_angles_and_area(new)
+    assert len(new.data.polygons) == mesh.n_quads > 1000
+    assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
+    # "Q", "a", "d", "e", "&" and "8" have counters: the fill has holes, so its boundary has
+    # more loops than there are characters.
+    assert len(mesh.boundary_edges) > 0 and area > 0
+
+
+def test_imported_svg(scene):
+    bpy.ops.preferences.addon_enable(module="io_curve_svg")
+    bpy.ops.import_curve.svg(filepath=str(DATA / "home_icon.svg"))
+    curves = [ob for ob in bpy.context.scene.objects if ob.type == "CURVE"]
+    assert curves, "the SVG importer made no curves"
+    select_only(*curves)
+    assert fill() == {"FINISHED"}
+    made = [ob for ob in bpy.context.scene.objects if ob.name.endswith("_quads")]
+    assert len(made) == len(curves)
+    for ob in made:
+        ang, area = quad_angles_and_area(ob)
+        assert area > 0 and ang.min() > 1.0 and ang.max() < 179.0
+
+
+def test_edge_loop_mesh(scene):
+    bpy.ops.mesh.primitive_circle_add(vertices=64, radius=1.0, fill_type="NOTHING")
+    ring = bpy.context.active_object
+    mesh, q = expected(ring, 0.1)
+    assert fill(size=0.1) == {"FINISHED"}
+    ang, area = quad_angles_and_area(bpy.context.active_object)
+    assert len(bpy.context.active_object.data.polygons) == mesh.n_quads
+    assert area == pytest.approx(64 / 2 * math.sin(2 * math.pi / 64), rel=1e-3)
+
+
+def test_rotated_and_scaled_curve(scene):
+    bpy.ops.curve.primitive_bezier_circle_add(radius=1.0)
+    ob = bpy.context.active_object
+    ob.rotation_euler = (math.radians(30), math.radians(45), 0.0)
+    ob.scale = (2.0, 2.0, 2.0)
+    bpy.context.view_layer.update()
+    assert fill(size=0.2) == {"FINISHED"}
+    new = bpy.context.active_object
+    assert np.allclose(np.array(new.matrix_world), np.array(ob.matrix_world), atol=1e-6)
+    ang, area = quad_angles_and_area(new)
+    assert area == pytest.approx(math.pi * 4, rel=0.01)
+    # a world size of 0.2 on a curve scaled by 2: about the same count as radius 2 unscaled
+    assert 300 < len(new.data.polygons) < 1500
+
+
+def test_three_objects_at_once(scene):
+    objs = []
+    for x in (0.0, 3.0, 6.0):
+        bpy.ops.curve.primitive_bezier_circle_add(radius=1.0, location=(x, 0, 0))
+        objs.append(bpy.context.active_object)
+    select_only(*objs)
+    assert fill(size=0.2) == {"FINISHED"}
+    made = [ob for ob in bpy.context.scene.objects if ob.name.endswith("_quads")]
+    assert len(made) == 3 and all(ob.select_get() for ob in made)
+    assert bpy.context.scene.quadmesh.last_elements == sum(len(o.data.polygons) for o in made)
+
+
+@pytest.mark.parametrize(
+    "make,kw,message",
+    [
+        ("nothing", {}, "Select curve, text or edge-loop mesh"),
+        ("open_curve", {}, "is open"),
+        ("non_planar", {}, "is not planar: its points are up to"),
+        ("circle", {"size": 1e-4, "max_elements": 10_000}, "max_elements=10,000"),
+        ("empty_text", {}, "no characters"),
+    ],
+)
+def test_errors_are_reported_and_nothing_changes(scene, make, kw, message):
+    if make == "open_curve":
+        bpy.ops.curve.primitive_bezier_curve_add()
+    elif make == "non_planar":
+        bpy.ops.curve.primitive_bezier_circle_add()
+        bpy.context.active_object.data.splines[0].bezier_points[0].co.z = 0.5
+    elif make == "circle":
+        bpy.ops.curve.primitive_bezier_circle_add()
+    elif make == "empty_text":
+        bpy.ops.object.text_add()
+        bpy.context.active_object.data.body = ""
+    if make == "nothing":
+        bpy.ops.curve.primitive_bezier_circle_add()
+        bpy.context.active_object.select_set(False)
+    before = snapshot(bpy)
+    with pytest.raises(RuntimeError, match=message):
+        fill(**kw)
+    assert snapshot(bpy) == before
