@@ -98,7 +98,7 @@ def quad_mesh(
         )
 
     starts, ends, loop_id = dom.segments()
-    sharp = _sharp_vertices(dom.loops, sharp_angle)
+    turning = _turning(dom.loops)
     tree = segment_tree(starts, ends)
     region = dom.region
     shapely.prepare(region)
@@ -110,7 +110,18 @@ def quad_mesh(
     attempts = []
     while True:
         result = _mesh_at(
-            dom, s, starts, ends, loop_id, sharp, tree, inside, repel, delta, grading, progress
+            dom,
+            s,
+            starts,
+            ends,
+            loop_id,
+            _features_at_scale(dom.loops, turning, sharp_angle, s),
+            tree,
+            inside,
+            repel,
+            delta,
+            grading,
+            progress,
         )
         if isinstance(result, QuadMesh):
             break
@@ -177,16 +188,49 @@ def _estimate_elements(dom: ValidDomain, size: float) -> float:
     return band + min(interior, 4.0 * band * max(1.0, math.log2(max(interior, 2.0))))
 
 
-def _sharp_vertices(loops, sharp_angle: float) -> np.ndarray:
-    """``(m,) bool``: vertices where the loop turns by more than ``sharp_angle`` degrees."""
+def _turning(loops) -> np.ndarray:
+    """``(m,)`` absolute turning angle (degrees) at every loop vertex."""
     out = []
     for p in loops:
         din = p - np.roll(p, 1, axis=0)
         dout = np.roll(p, -1, axis=0) - p
         cross = din[:, 0] * dout[:, 1] - din[:, 1] * dout[:, 0]
         dot = np.einsum("ij,ij->i", din, dout)
-        out.append(np.degrees(np.abs(np.arctan2(cross, dot))) > sharp_angle)
+        out.append(np.degrees(np.abs(np.arctan2(cross, dot))))
     return np.concatenate(out)
+
+
+def _features_at_scale(loops, turning, sharp_angle, s) -> np.ndarray:
+    """``(m,) bool``: the sharp vertices kept as mesh vertices at cell size ``s``.
+
+    A vertex is sharp when it turns by more than ``sharp_angle``. Sharp vertices closer than
+    ``FEATURE_MERGE`` × s along their loop are one corner at this scale (Blender samples a
+    font's corner as two or three kinks a thousandth apart); of each such run only the vertex
+    that turns most is kept, and the chords pass the others within a fraction of the cell.
+    """
+    sharp = turning > sharp_angle
+    keep = sharp.copy()
+    start = 0
+    for p in loops:
+        n = len(p)
+        idx = np.flatnonzero(sharp[start : start + n])
+        if len(idx) > 1:
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+            perimeter = arc[-1] + np.linalg.norm(p[0] - p[-1])
+            gap = np.diff(np.concatenate([arc[idx], [arc[idx[0]] + perimeter]]))
+            new_run = gap >= tol.FEATURE_MERGE * s  # gap after each sharp vertex
+            run = np.concatenate([[0], np.cumsum(new_run[:-1])])
+            if not new_run[-1]:
+                run[run == run[-1]] = 0  # the last run wraps into the first
+            t = turning[start + idx]
+            order = np.lexsort((-t, run))
+            first = np.ones(len(order), bool)
+            first[1:] = run[order][1:] != run[order][:-1]
+            drop = np.ones(len(idx), bool)
+            drop[order[first]] = False
+            keep[start + idx[drop]] = False
+        start += n
+    return keep
 
 
 def _feature_guides(starts, sharp, loop_id, s):

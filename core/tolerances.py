@@ -65,3 +65,7 @@ MIN_CORNER_CHORD = 0.05
 #: At a sharp vertex, a wedge wider than this (degrees) is split by diagonals to cell corners, so
 #: that every polygon stays convex and the quads at the vertex stay below ~this angle.
 MAX_FEATURE_WEDGE = 150.0
+
+#: Sharp vertices closer than this (× s) along their loop are one corner at cell size s; only
+#: the one turning most is kept (see pipeline._features_at_scale).
+FEATURE_MERGE = 0.25
