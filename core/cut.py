@@ -12,11 +12,12 @@ Works on the level-0 cells near the curves (every cell the curves can reach afte
    the mesh lies exactly on the input. Shallow excursions (the curve leaves a cell and returns
    through the same side) are dropped. The cut is *resolved* when no chord deviates from its
    curve piece by more than ``MAX_CHORD_DEVIATION``, chords in a cell do not cross, chords keep
-   clear of cell corners, and a cell holds at most one sharp vertex and no other curve; anything
-   else is a *conflict* returned to the pipeline, which refines.
-3. **Polygons.** The cell sides (split at crossings), the chords, and — around sharp vertices —
-   diagonals to cell corners that split every wedge wider than ``MAX_FEATURE_WEDGE`` form a
-   planar graph. Its faces are found with half-edges (the next half-edge is the clockwise
+   clear of cell corners, and sharp vertices keep clear of cell sides; anything else is a
+   *conflict* returned to the pipeline, which refines.
+3. **Polygons.** The cell sides (split at crossings) and the chords form a planar graph. A
+   meshed polygon with a reflex corner (at a sharp vertex), or a sharp vertex wider than
+   ``MAX_FEATURE_WEDGE``, is split by diagonals to the visible vertex that best bisects that
+   corner, and the faces are found again, so every polygon is convex. Its faces are found with half-edges (the next half-edge is the clockwise
    neighbour of the twin at the head vertex), all vectorised. A face inside one D cell is a
    polygon; it is inside the domain when it lies left of a chord in curve direction (the domain
    is left of every loop), and by a point-in-polygon test when it touches no chord.
@@ -28,7 +29,6 @@ two end nodes — so midpoint subdivision keyed by those nodes is conforming.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, fields
 
@@ -312,29 +312,13 @@ def cut(
             conflicts.append((CHORD_NEAR_CORNER, (pa[close] + pb[close]) / 2))
             retry = np.stack([pa[close], pb[close]], axis=1)
 
-    # Sharp vertices: one per cell, alone with their two chords, clear of the cell sides.
-    sharp_nodes = np.flatnonzero(~node_is_cross)
-    diag_tail, diag_head_corner, diag_cell = [], [], []
-    if len(sharp_nodes):
-        sk = ch_cell_key[sharp_nodes]
-        uniq, cnt = np.unique(sk, return_counts=True)
-        chords_per_cell = dict(zip(*np.unique(ch_cell_key, return_counts=True)))
-        for v in sharp_nodes:
-            key = ch_cell_key[v]
-            c = node_cell[v]
-            quad = corners[v]
-            vxy = node_xy[v]
-            if cnt[np.searchsorted(uniq, key)] > 1 or chords_per_cell.get(key, 0) != 2:
-                conflicts.append((CROWDED_FEATURE, vxy[None, :]))
-                continue
-            dside = min(_point_line_distance(vxy, quad[k], quad[(k + 1) % 4]) for k in range(4))
-            if dside < tol.MIN_FEATURE_CLEARANCE * s:
-                conflicts.append((CROWDED_FEATURE, vxy[None, :]))
-                continue
-            for corner in _wedge_diagonals(vxy, node_xy[prev[v]], node_xy[nxt[v]], quad):
-                diag_tail.append(v)
-                diag_head_corner.append(c + np.array([[0, 0], [1, 0], [1, 1], [0, 1]])[corner])
-                diag_cell.append(key)
+    # Sharp vertices keep clear of their cell's sides (several may share a cell now that the
+    # polygons around them are made convex by diagonals, below).
+    for v in np.flatnonzero(~node_is_cross):
+        quad = corners[v]
+        dside = min(_point_line_distance(node_xy[v], quad[k], quad[(k + 1) % 4]) for k in range(4))
+        if dside < tol.MIN_FEATURE_CLEARANCE * s:
+            conflicts.append((CROWDED_FEATURE, node_xy[v][None, :]))
 
     if conflicts:
         return _failed(conflicts, retry)
@@ -405,120 +389,90 @@ def cut(
     n_ch = n_nodes
     ch_mid_key = NONGRID + next_free + np.arange(n_ch, dtype=np.int64)
     next_free += n_ch
-    n_diag = len(diag_tail)
-    if n_diag:
-        dt = np.asarray(diag_tail)
-        dc = np.asarray(diag_head_corner)
-        diag_t_key = node_key[dt]
-        diag_h_key = grid_key(2 * dc[:, 0], 2 * dc[:, 1])
-        diag_c_key = np.asarray(diag_cell, dtype=np.int64)
-    else:
-        diag_t_key = diag_h_key = diag_c_key = np.zeros(0, np.int64)
-    diag_mid_key = NONGRID + next_free + np.arange(n_diag, dtype=np.int64)
-    next_free += n_diag
-
-    # Half-edges: forward then backward of each edge.
-    # kind: 0 side, 1 chord forward (curve direction), 2 chord backward, 3 diagonal.
-    h_tail = np.concatenate(
-        [e_tail, e_head, node_key[ch_a], node_key[ch_b], diag_t_key, diag_h_key]
-    )
-    h_head = np.concatenate(
-        [e_head, e_tail, node_key[ch_b], node_key[ch_a], diag_h_key, diag_t_key]
-    )
-    h_left = np.concatenate(
-        [lk[e_side], rk[e_side], ch_cell_key, ch_cell_key, diag_c_key, diag_c_key]
-    )
-    h_kind = np.concatenate(
-        [
-            np.zeros(2 * n_side_edges, np.int8),
-            np.ones(n_ch, np.int8),
-            np.full(n_ch, 2, np.int8),
-            np.full(2 * n_diag, 3, np.int8),
-        ]
-    )
-    h_mid = np.concatenate(
-        [mid_key_side, mid_key_side, ch_mid_key, ch_mid_key, diag_mid_key, diag_mid_key]
-    )
-    n_half = len(h_tail)
-    n_e = n_half // 2
-    # Twins: forward k ↔ backward k within each block.
-    blocks = [n_side_edges, n_ch, n_diag]
-    twin = np.empty(n_half, np.int64)
-    off = 0
-    for nb in blocks:
-        f = np.arange(off, off + nb)
-        twin[f] = f + nb
-        twin[f + nb] = f
-        off += 2 * nb
-    assert off == n_half and n_e * 2 == n_half
-
-    # Node positions for every key used so far.
-    all_keys = np.concatenate([a_key, b_key, node_key])
-    all_xy = np.concatenate([a_xy, b_xy, node_xy])
-    if n_diag:
-        all_keys = np.concatenate([all_keys, diag_h_key])
-        all_xy = np.concatenate([all_xy, corner_xy(dc)])
-    uk, ui = np.unique(all_keys, return_index=True)
-    uxy = all_xy[ui]
+    # Node positions for every key.
+    uk, ui = np.unique(np.concatenate([a_key, b_key, node_key]), return_index=True)
+    uxy = np.concatenate([a_xy, b_xy, node_xy])[ui]
 
     def pos(keys):
         return uxy[np.searchsorted(uk, keys)]
 
-    tail_xy, head_xy = pos(h_tail), pos(h_head)
-    d = head_xy - tail_xy
-    ang = np.arctan2(d[:, 1], d[:, 0])
-    tail_id = np.searchsorted(uk, h_tail)
-    o = np.lexsort((ang, tail_id))
-    rank = np.empty(n_half, np.int64)
-    rank[o] = np.arange(n_half)
-    starts_at = np.searchsorted(tail_id[o], np.arange(len(uk)))
-    ends_at = np.searchsorted(tail_id[o], np.arange(len(uk)), side="right")
-    # next(h) = outgoing half-edge at head(h) just clockwise of twin(h).
-    tw = twin
-    r = rank[tw]
-    v = tail_id[tw]
-    prev_r = np.where(r > starts_at[v], r - 1, ends_at[v] - 1)
-    nxt_h = o[prev_r]
-
-    face = _cycle_labels(nxt_h)
-    # Faces inside one D cell: every half-edge has the same D left cell.
-    fmin = np.full(n_half, np.iinfo(np.int64).max)
-    fmax = np.full(n_half, np.iinfo(np.int64).min)
-    np.minimum.at(fmin, face, h_left)
-    np.maximum.at(fmax, face, h_left)
-    piece = (fmin[face] >= 0) & (fmin[face] == fmax[face])
-    fwd = np.zeros(n_half, bool)
-    bwd = np.zeros(n_half, bool)
-    np.logical_or.at(fwd, face, h_kind == 1)
-    np.logical_or.at(bwd, face, h_kind == 2)
-    contradictory = piece & fwd[face] & bwd[face]
-    if contradictory.any():
-        return _failed([(CLOSE_CURVES, tail_xy[contradictory])])
-
-    # Faces with no chord: point-in-polygon at the vertex average.
-    cnt = np.bincount(face, minlength=n_half).astype(np.float64)
-    cen = (
-        np.column_stack(
+    sharp_keys = node_key[~node_is_cross]
+    diag = (np.zeros(0, np.int64),) * 3
+    for attempt in range(2):
+        n_diag = len(diag[0])
+        diag_mid_key = NONGRID + next_free + np.arange(n_diag, dtype=np.int64)
+        # Half-edges: forward then backward of each edge.
+        # kind: 0 side, 1 chord forward (curve direction), 2 chord backward, 3 diagonal (only
+        # ever drawn inside a meshed polygon).
+        h_tail = np.concatenate([e_tail, e_head, node_key[ch_a], node_key[ch_b], diag[0], diag[1]])
+        h_head = np.concatenate([e_head, e_tail, node_key[ch_b], node_key[ch_a], diag[1], diag[0]])
+        h_left = np.concatenate(
+            [lk[e_side], rk[e_side], ch_cell_key, ch_cell_key, diag[2], diag[2]]
+        )
+        h_kind = np.concatenate(
             [
-                np.bincount(face, tail_xy[:, 0], minlength=n_half),
-                np.bincount(face, tail_xy[:, 1], minlength=n_half),
+                np.zeros(2 * n_side_edges, np.int8),
+                np.ones(n_ch, np.int8),
+                np.full(n_ch, 2, np.int8),
+                np.full(2 * n_diag, 3, np.int8),
             ]
         )
-        / np.maximum(cnt, 1.0)[:, None]
-    )
-    piece_face = np.zeros(n_half, bool)
-    piece_face[face[piece]] = True
-    chordless = np.flatnonzero(piece_face & ~fwd & ~bwd)
-    inside_face = fwd.copy()
-    if len(chordless):
-        inside_face[chordless] = inside_test(cen[chordless])
-    keep = piece & inside_face[face]
-
-    # Convexity of each kept polygon (a reflex corner means an unresolved feature).
-    turn = cross2(head_xy - tail_xy, pos(h_head[nxt_h]) - head_xy)
-    reflex = keep & (turn <= 0)
-    if reflex.any():
-        return _failed([(CROWDED_FEATURE, head_xy[reflex])])
+        h_mid = np.concatenate(
+            [mid_key_side, mid_key_side, ch_mid_key, ch_mid_key, diag_mid_key, diag_mid_key]
+        )
+        twin = _twins([n_side_edges, n_ch, n_diag])
+        tail_xy, head_xy = pos(h_tail), pos(h_head)
+        nxt_h = _next_half_edges(h_tail, tail_xy, head_xy, twin, uk)
+        face = _cycle_labels(nxt_h)
+        n_half = len(h_tail)
+        # Faces inside one D cell: every half-edge has the same D left cell.
+        fmin = np.full(n_half, np.iinfo(np.int64).max)
+        fmax = np.full(n_half, np.iinfo(np.int64).min)
+        np.minimum.at(fmin, face, h_left)
+        np.maximum.at(fmax, face, h_left)
+        piece = (fmin[face] >= 0) & (fmin[face] == fmax[face])
+        fwd = np.zeros(n_half, bool)
+        bwd = np.zeros(n_half, bool)
+        has_diag = np.zeros(n_half, bool)
+        np.logical_or.at(fwd, face, h_kind == 1)
+        np.logical_or.at(bwd, face, h_kind == 2)
+        np.logical_or.at(has_diag, face, h_kind == 3)
+        contradictory = piece & fwd[face] & bwd[face]
+        if contradictory.any():
+            return _failed([(CLOSE_CURVES, tail_xy[contradictory])])
+        # Faces with no chord: inside when split off a meshed polygon by a diagonal, else by a
+        # point-in-polygon test at the vertex average.
+        cnt = np.bincount(face, minlength=n_half).astype(np.float64)
+        cen = (
+            np.column_stack(
+                [
+                    np.bincount(face, tail_xy[:, 0], minlength=n_half),
+                    np.bincount(face, tail_xy[:, 1], minlength=n_half),
+                ]
+            )
+            / np.maximum(cnt, 1.0)[:, None]
+        )
+        piece_face = np.zeros(n_half, bool)
+        piece_face[face[piece]] = True
+        inside_face = fwd | has_diag
+        chordless = np.flatnonzero(piece_face & ~inside_face & ~bwd)
+        if len(chordless):
+            inside_face[chordless] = inside_test(cen[chordless])
+        keep = piece & inside_face[face]
+        # Corners of meshed polygons: a reflex one, or a wide one at a sharp vertex, is split.
+        nxt_xy = pos(h_head[nxt_h])
+        turn = cross2(head_xy - tail_xy, nxt_xy - head_xy)
+        wide = _interior_angle(tail_xy, head_xy, nxt_xy) > tol.MAX_FEATURE_WEDGE
+        split = keep & ((turn <= 0) | (wide & np.isin(h_head, sharp_keys)))
+        if not split.any():
+            break
+        if attempt == 1:
+            return _failed([(CROWDED_FEATURE, head_xy[split])])
+        diag = _convex_diagonals(
+            np.unique(face[split]), face, nxt_h, h_head, head_xy, h_left, sharp_keys
+        )
+        if len(diag[0]) == 0:
+            return _failed([(CROWDED_FEATURE, head_xy[split])])
 
     kept = np.flatnonzero(keep)
     new_index = np.full(n_half, -1, np.int64)
@@ -722,35 +676,112 @@ def _point_line_distance(p, a, b) -> float:
     return float(abs(e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / math.hypot(*e))
 
 
-def _wedge_diagonals(v, prev_xy, next_xy, quad) -> list[int]:
-    """Corners of ``quad`` to join to sharp vertex ``v`` so every wedge is ≤ MAX_FEATURE_WEDGE.
+def _twins(blocks: list[int]) -> np.ndarray:
+    """Twin of each half-edge when each block of edges stores its forward then backward halves."""
+    twin = np.empty(2 * sum(blocks), np.int64)
+    off = 0
+    for nb in blocks:
+        f = np.arange(off, off + nb)
+        twin[f] = f + nb
+        twin[f + nb] = f
+        off += 2 * nb
+    return twin
 
-    The two chords at ``v`` split the cell into two wedges; in each wedge wider than the limit,
-    the subset of corners inside it that minimises the widest sub-wedge (then maximises the
-    narrowest) is chosen.
+
+def _next_half_edges(h_tail, tail_xy, head_xy, twin, node_keys) -> np.ndarray:
+    """``next(h)``: the outgoing half-edge at head(h) just clockwise of twin(h).
+
+    Following ``next`` walks each face with the face on the left, counter-clockwise.
     """
-    limit = math.radians(tol.MAX_FEATURE_WEDGE)
-    a_out = math.atan2(*(next_xy - v)[::-1])
-    a_in = math.atan2(*(prev_xy - v)[::-1])
-    corner_ang = [math.atan2(*(c - v)[::-1]) for c in quad]
-    chosen: list[int] = []
-    for start, end in ((a_out, a_in), (a_in, a_out)):
-        width = (end - start) % (2 * math.pi)
-        if width <= limit:
+    n_half = len(h_tail)
+    d = head_xy - tail_xy
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    tail_id = np.searchsorted(node_keys, h_tail)
+    o = np.lexsort((ang, tail_id))
+    rank = np.empty(n_half, np.int64)
+    rank[o] = np.arange(n_half)
+    starts_at = np.searchsorted(tail_id[o], np.arange(len(node_keys)))
+    ends_at = np.searchsorted(tail_id[o], np.arange(len(node_keys)), side="right")
+    r = rank[twin]
+    v = tail_id[twin]
+    return o[np.where(r > starts_at[v], r - 1, ends_at[v] - 1)]
+
+
+def _interior_angle(a, b, c) -> np.ndarray:
+    """Interior angle (degrees, 0–360) at ``b`` of a counter-clockwise polygon ``… a b c …``."""
+    u, w = c - b, a - b
+    ang = np.degrees(np.arctan2(cross2(u, w), np.einsum("ij,ij->i", u, w)))
+    return np.where(ang < 0, ang + 360.0, ang)
+
+
+def _convex_diagonals(faces, face, nxt_h, h_head, head_xy, h_left, sharp_keys):
+    """Diagonals that split each of ``faces`` into convex polygons, wide sharp corners split.
+
+    A polygon is walked from its half-edges; while it has a corner to split (reflex, or wider
+    than ``MAX_FEATURE_WEDGE`` at a sharp vertex), the diagonal from that corner to the visible
+    vertex that best bisects it is added and both halves are treated again. Loops over the few
+    polygons around sharp vertices only. Returns ``(tail keys, head keys, cell keys)``.
+    """
+    tails, heads, cells = [], [], []
+    sharp = set(sharp_keys.tolist())
+    for f in faces.tolist():
+        h0 = int(np.flatnonzero(face == f)[0])
+        ring, h = [], h0
+        while True:
+            ring.append(h)
+            h = int(nxt_h[h])
+            if h == h0:
+                break
+        keys = [int(h_head[h]) for h in ring]
+        xy = head_xy[ring]
+        cell = int(h_left[h0])
+        stack = [list(range(len(keys)))]
+        while stack:
+            poly = stack.pop()
+            cut = _best_split(poly, keys, xy, sharp)
+            if cut is None:
+                continue
+            i, j = cut
+            tails.append(keys[poly[i]])
+            heads.append(keys[poly[j]])
+            cells.append(cell)
+            a, b = min(i, j), max(i, j)
+            stack.append(poly[a : b + 1])
+            stack.append(poly[b:] + poly[: a + 1])
+    as_array = [np.asarray(x, dtype=np.int64) for x in (tails, heads, cells)]
+    return tuple(as_array)
+
+
+def _best_split(poly, keys, xy, sharp):
+    """``(i, j)``: split corner ``i`` of ``poly`` towards vertex ``j``; None if none is needed."""
+    n = len(poly)
+    if n <= 3:
+        return None
+    p = xy[poly]
+    ang = _interior_angle(np.roll(p, 1, axis=0), p, np.roll(p, -1, axis=0))
+    need = (ang >= 180.0 - 1e-9) | (
+        (ang > tol.MAX_FEATURE_WEDGE) & np.array([keys[v] in sharp for v in poly])
+    )
+    if not need.any():
+        return None
+    i = int(np.argmax(np.where(need, ang, -1.0)))
+    edges = shapely.linestrings(np.stack([p, np.roll(p, -1, axis=0)], axis=1))
+    polygon = shapely.Polygon(p)
+    best = None
+    out_dir = p[(i + 1) % n] - p[i]
+    for j in range(n):
+        if j in (i, (i + 1) % n, (i - 1) % n):
             continue
-        inside = [
-            (k, (corner_ang[k] - start) % (2 * math.pi))
-            for k in range(4)
-            if 1e-9 < (corner_ang[k] - start) % (2 * math.pi) < width - 1e-9
-        ]
-        best = None
-        for r in range(1, len(inside) + 1):
-            for combo in itertools.combinations(sorted(inside, key=lambda c: c[1]), r):
-                cuts = [0.0] + [c[1] for c in combo] + [width]
-                parts = np.diff(cuts)
-                score = (parts.max(), -parts.min())
-                if best is None or score < best[0]:
-                    best = (score, [c[0] for c in combo])
-        if best is not None:
-            chosen.extend(best[1])
-    return chosen
+        seg = shapely.LineString([p[i], p[j]])
+        if not polygon.contains(seg.interpolate(0.5, normalized=True)):
+            continue
+        touching = shapely.intersects(edges, seg)
+        touching[[i, (i - 1) % n, j, (j - 1) % n]] = False
+        if touching.any():
+            continue
+        d = p[j] - p[i]
+        a1 = np.degrees(np.arctan2(cross2(out_dir, d), np.dot(out_dir, d))) % 360.0
+        score = max(a1, ang[i] - a1)
+        if best is None or score < best[0]:
+            best = (score, j)
+    return None if best is None else (i, best[1])

@@ -62,8 +62,8 @@ ON_CURVE = 1e-9
 #: are slivers.
 MIN_CORNER_CHORD = 0.05
 
-#: At a sharp vertex, a wedge wider than this (degrees) is split by diagonals to cell corners, so
-#: that every polygon stays convex and the quads at the vertex stay below ~this angle.
+#: At a sharp vertex, a polygon corner wider than this (degrees) is split by a diagonal, so that
+#: every polygon stays convex and the quads at the vertex stay below ~this angle.
 MAX_FEATURE_WEDGE = 150.0
 
 #: Sharp vertices closer than this (× s) along their loop are one corner at cell size s; only
