@@ -98,10 +98,15 @@ class QuadMesh:
 
 def boundary_edges_of(quads: np.ndarray) -> np.ndarray:
     """Edges used by exactly one quad, ``(B, 2)``, oriented as in that quad."""
-    e = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2)
-    key = np.sort(e, axis=1)
-    _, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    return e[cnt[inv.ravel()] == 1]
+    e = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2).astype(np.int64)
+    n = np.int64(quads.max() + 1) if quads.size else np.int64(1)
+    key = np.minimum(e[:, 0], e[:, 1]) * n + np.maximum(e[:, 0], e[:, 1])
+    order = np.argsort(key, kind="stable")
+    k = key[order]
+    single = np.ones(len(k), bool)
+    single[1:] &= k[1:] != k[:-1]
+    single[:-1] &= k[:-1] != k[1:]
+    return e[np.sort(order[single])]
 
 
 def write_obj(mesh: QuadMesh, path: Path) -> None:

@@ -210,18 +210,7 @@ def _forest_tjoin(eu, ev, parity, n):
     """Edges of a BFS spanning forest whose toggling makes every vertex even (vertex n = ground)."""
     nv = n + 1
     m = len(eu)
-    # Components by label propagation with pointer jumping.
-    lab = np.arange(nv)
-    while True:
-        lu, lw = lab[eu], lab[ev]
-        low = np.minimum(lu, lw)
-        new = lab.copy()
-        np.minimum.at(new, eu, low)
-        np.minimum.at(new, ev, low)
-        new = new[new]
-        if np.array_equal(new, lab):
-            break
-        lab = new
+    lab = _components(eu, ev, nv)
     roots = np.flatnonzero(lab == np.arange(nv))
     ground_comp = lab[n]
     roots = np.where(roots == ground_comp, n, roots)
@@ -258,10 +247,31 @@ def _forest_tjoin(eu, ev, parity, n):
     par = parity.copy()
     for verts in reversed(levels[1:]):
         odd = verts[par[verts] == 1]
-        take[parent_edge[odd]] = True
-        par[odd] = 0
-        np.add.at(par, parent[odd], 1)
-        par %= 2
+        if len(odd):
+            take[parent_edge[odd]] = True
+            par[odd] = 0
+            np.bitwise_xor.at(par, parent[odd], 1)
     bad = par[:n] == 1
     assert not bad.any(), "hanging-node pairing failed: a component has an odd number of odd leaves"
     return take
+
+
+def _components(eu, ev, nv):
+    """Connected-component label (the smallest vertex of each) of a graph, vectorised.
+
+    Shiloach–Vishkin style: hook the larger root of every edge onto the smaller, then jump
+    pointers until every vertex points at its root; O(log n) rounds, not O(diameter).
+    """
+    parent = np.arange(nv)
+    while True:
+        pu, pv = parent[eu], parent[ev]
+        lo, hi = np.minimum(pu, pv), np.maximum(pu, pv)
+        differ = lo != hi
+        if not differ.any():
+            return parent
+        np.minimum.at(parent, hi[differ], lo[differ])
+        while True:
+            jumped = parent[parent]
+            if np.array_equal(jumped, parent):
+                break
+            parent = jumped
