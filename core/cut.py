@@ -491,8 +491,21 @@ def cut(
     mid_xy = (tail_xy[e_first] + head_xy[e_first]) / 2
     chord_plain = mid_xy[n_side_edges : n_side_edges + n_ch].copy()
     if n_ch:
-        mid_xy[n_side_edges : n_side_edges + n_ch] = _chord_midpoints_on_curve(
+        on_curve = _chord_midpoints_on_curve(
             node_param, node_loop, ch_a, ch_b, pa, pb, starts, ends, loop_first_seg, seg_counts
+        )
+        # Moving a midpoint onto the curve by more than a fraction of its distance to the
+        # centre of a meshed polygon beside it would flatten that polygon's quads: move it
+        # only that far towards the curve there.
+        h_chord = kept[(h_kind[kept] == 1) | (h_kind[kept] == 2)]
+        chord_of = np.where(h_kind[h_chord] == 1, h_chord, h_chord - n_ch) - 2 * n_side_edges
+        reach = np.linalg.norm(cen[face[h_chord]] - chord_plain[chord_of], axis=1)
+        limit = np.full(n_ch, np.inf)
+        np.minimum.at(limit, chord_of, tol.MAX_MIDPOINT_SHIFT * reach)
+        shift = np.linalg.norm(on_curve - chord_plain, axis=1)
+        frac = np.where(shift > limit, limit / np.where(shift > 0, shift, 1.0), 1.0)
+        mid_xy[n_side_edges : n_side_edges + n_ch] = (
+            chord_plain + frac[:, None] * (on_curve - chord_plain)
         )
     return Polygons(
         tail=h_tail[kept],

@@ -69,3 +69,8 @@ MAX_FEATURE_WEDGE = 150.0
 #: Sharp vertices closer than this (× s) along their loop are one corner at cell size s; only
 #: the one turning most is kept (see pipeline._features_at_scale).
 FEATURE_MERGE = 0.25
+
+#: A chord's midpoint moves towards the curve by at most this fraction of its distance to the
+#: centre of the meshed polygon beside it; more would flatten that polygon's quads towards 180°
+#: (seen on the lake's thin slivers between a chord and a cell side).
+MAX_MIDPOINT_SHIFT = 0.25
