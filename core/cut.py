@@ -504,8 +504,8 @@ def cut(
         np.minimum.at(limit, chord_of, tol.MAX_MIDPOINT_SHIFT * reach)
         shift = np.linalg.norm(on_curve - chord_plain, axis=1)
         frac = np.where(shift > limit, limit / np.where(shift > 0, shift, 1.0), 1.0)
-        mid_xy[n_side_edges : n_side_edges + n_ch] = (
-            chord_plain + frac[:, None] * (on_curve - chord_plain)
+        mid_xy[n_side_edges : n_side_edges + n_ch] = chord_plain + frac[:, None] * (
+            on_curve - chord_plain
         )
     return Polygons(
         tail=h_tail[kept],
