@@ -27,6 +27,16 @@ def repel_property():
     return bpy.props.EnumProperty(name="Repelling", items=REPEL_ITEMS, default="grid")
 
 
+FILL_ITEMS = (
+    ("evenodd", "Even-Odd", "Nested outlines make holes, like Blender's own curve fill"),
+    ("union", "Regions", "Every area enclosed by the outlines is filled, each its own region"),
+)
+
+
+def fill_property():
+    return bpy.props.EnumProperty(name="Fill", items=FILL_ITEMS, default="evenodd")
+
+
 def sharp_angle_property():
     return bpy.props.FloatProperty(
         name="Sharp Angle",
@@ -69,6 +79,7 @@ def materials_property():
 class QuadMeshSettings(bpy.types.PropertyGroup):
     size: size_property()
     repel: repel_property()
+    fill: fill_property()
     sharp_angle: sharp_angle_property()
     grading: grading_property()
     max_elements: max_elements_property()

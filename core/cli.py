@@ -30,6 +30,12 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("-o", "--output", required=True, help="output file (.json, .obj or .png)")
     m.add_argument("--report", action="store_true", help="print the Table-1 row and stage timings")
     m.add_argument("--repel", choices=["grid", "normal"], default="grid")
+    m.add_argument(
+        "--fill",
+        choices=["evenodd", "union"],
+        default="evenodd",
+        help="which faces of the curves are meshed (union: each face a region)",
+    )
     m.add_argument("--grading", type=int, default=1)
     m.add_argument("--sharp-angle", type=float, default=30.0)
     m.add_argument("--min-size", type=float, default=None)

@@ -43,6 +43,9 @@ from .quadtree import Grid, pack, unpack
 #: vertices, midpoints of partial sides and chords, polygon centres).
 NONGRID = np.int64(1) << 62
 
+#: Region label of a half-edge that does not know the region on its left (a cell side).
+UNKNOWN = -2
+
 
 # Why a cut is not resolved at a cell size (the pipeline refines, and names the first one).
 CLOSE_CURVES = "two curve pieces are closer than the cell size"
@@ -70,7 +73,7 @@ class Polygons:
     midpoint is placed on the curve, and ``chord_mid_keys``/``chord_mid_plain`` give the straight
     midpoints to fall back on where the curved one would make a quad non-convex.
     ``face_cut (n_faces,)`` tells which polygons touch a chord (cut) rather than being a whole
-    deformed cell. ``d_cells`` are the packed keys of the level-0 cells meshed by subdivision (D);
+    deformed cell; ``face_region (n_faces,)`` is each polygon's region. ``d_cells`` are the packed keys of the level-0 cells meshed by subdivision (D);
     ``conflicts`` lists ``(reason, (c, 2) positions)`` where the cut is not resolved at this
     cell size (empty when it is); ``retry_segments (r, 2, 2)`` are chords that pass too close to
     a cell corner: repelling the corners from them too, at the same size, usually resolves it.
@@ -83,6 +86,7 @@ class Polygons:
     mid: np.ndarray
     n_faces: int
     face_cut: np.ndarray
+    face_region: np.ndarray
     node_keys: np.ndarray
     node_xy: np.ndarray
     chord_mid_keys: np.ndarray
@@ -127,20 +131,19 @@ def cut(
     cells: np.ndarray,
     moved_keys: np.ndarray,
     moved_xy: np.ndarray,
-    starts: np.ndarray,
-    ends: np.ndarray,
-    loop_id: np.ndarray,
-    sharp: np.ndarray,
+    curves,
+    feature: np.ndarray,
     tree: shapely.STRtree,
-    inside_test,
+    region_of,
 ) -> Polygons:
     """Cut the level-0 ``cells (k, 2)`` near the curves; see the module docstring.
 
     ``moved_keys``/``moved_xy`` are the repelled lattice corners (packed lattice keys in finest
-    units); ``starts``/``ends``/``loop_id`` the loop segments in curve order (segment k starts
-    at curve vertex k); ``sharp (m,) bool`` marks sharp curve vertices; ``inside_test(xy)``
-    returns a bool array telling which points are inside the meshed area.
+    units); ``curves`` the chains as flat arrays (``pipeline._Curves``: segments in curve order,
+    vertex parameters, left/right regions); ``feature (V,) bool`` the vertices kept exactly;
+    ``region_of(xy)`` the region holding each point (−1 outside).
     """
+    starts, ends, loop_id, closed = curves.starts, curves.ends, curves.chain, curves.closed
     s = grid.size
     conflicts: list[tuple] = []
     retry = np.zeros((0, 2, 2))
@@ -180,32 +183,33 @@ def cut(
     entered = np.where(enters_left[:, None], side_left[si], side_right[si])
     exited = np.where(enters_left[:, None], side_right[si], side_left[si])
 
-    # ---- 2. nodes along each loop: crossings and sharp vertices, in curve order -----------
-    sharp_idx = np.flatnonzero(sharp)
-    n_cross = len(si)
+    # ---- 2. nodes along each chain: crossings and kept vertices, in curve order ----------
+    fidx = np.flatnonzero(feature)
+    n_cross, n_feat = len(si), len(fidx)
     nodes = _Nodes(
-        param=np.concatenate([gj + u, sharp_idx.astype(np.float64)]),
-        loop=np.concatenate([loop_id[gj], loop_id[sharp_idx]]),
-        is_cross=np.concatenate([np.ones(n_cross, bool), np.zeros(len(sharp_idx), bool)]),
-        xy=np.concatenate([cx, starts[sharp_idx]]),
-        side=np.concatenate([si, np.full(len(sharp_idx), -1)]),
-        t=np.concatenate([t, np.zeros(len(sharp_idx))]),
-        entered=np.concatenate([entered, np.zeros((len(sharp_idx), 2), np.int64)]),
-        exited=np.concatenate([exited, np.zeros((len(sharp_idx), 2), np.int64)]),
+        param=np.concatenate([gj + u, curves.param[fidx]]),
+        loop=np.concatenate([loop_id[gj], curves.vchain[fidx]]),
+        is_cross=np.concatenate([np.ones(n_cross, bool), np.zeros(n_feat, bool)]),
+        xy=np.concatenate([cx, curves.xy[fidx]]),
+        side=np.concatenate([si, np.full(n_feat, -1)]),
+        t=np.concatenate([t, np.zeros(n_feat)]),
+        entered=np.concatenate([entered, np.zeros((n_feat, 2), np.int64)]),
+        exited=np.concatenate([exited, np.zeros((n_feat, 2), np.int64)]),
+        group=np.concatenate([np.full(n_cross, -1), curves.junction[fidx]]),
     )
     nodes = nodes.take(np.lexsort((nodes.param, nodes.loop)))
 
-    n_loops = int(loop_id.max()) + 1
+    n_loops = len(closed)
     loop_first_seg = np.searchsorted(loop_id, np.arange(n_loops))
+    seg_counts = np.bincount(loop_id, minlength=n_loops)
     crossings_per_loop = np.bincount(nodes.loop[nodes.is_cross], minlength=n_loops)
-    for lp_i in np.flatnonzero(crossings_per_loop == 0):
+    for lp_i in np.flatnonzero((crossings_per_loop == 0) & closed):
         conflicts.append((LOOP_IN_CELL, starts[loop_first_seg[lp_i]][None, :]))
-    nodes = nodes.take(crossings_per_loop[nodes.loop] > 0)
+    nodes = nodes.take((crossings_per_loop[nodes.loop] > 0) | ~closed[nodes.loop])
 
     # Drop shallow same-side excursions, repeatedly (dropping one pair can expose another).
-    seg_counts = np.bincount(loop_id, minlength=n_loops)
     for _ in range(64):
-        nxt = _cyclic_next(nodes.loop)
+        nxt = _next_in_chain(nodes.loop, closed)
         same = (
             nodes.is_cross
             & nodes.is_cross[nxt]
@@ -227,9 +231,9 @@ def cut(
                 drop[k] = drop[nxt[k]] = True
         nodes = nodes.take(~drop)
         counts = np.bincount(nodes.loop[nodes.is_cross], minlength=n_loops)
-        for lp_i in np.flatnonzero((counts == 0) & (crossings_per_loop > 0)):
+        for lp_i in np.flatnonzero((counts == 0) & (crossings_per_loop > 0) & closed):
             conflicts.append((LOOP_IN_CELL, starts[loop_first_seg[lp_i]][None, :]))
-        nodes = nodes.take(counts[nodes.loop] > 0)
+        nodes = nodes.take((counts[nodes.loop] > 0) | ~closed[nodes.loop])
         crossings_per_loop = counts
 
     node_param, node_loop, node_is_cross, node_xy = (
@@ -238,52 +242,58 @@ def cut(
         nodes.is_cross,
         nodes.xy,
     )
-    node_side, node_t, node_entered, node_exited = nodes.side, nodes.t, nodes.entered, nodes.exited
+    node_side, node_t = nodes.side, nodes.t
     n_nodes = len(node_param)
-    nxt = _cyclic_next(node_loop)
-    # The cell the curve is in after each node: the cell entered at the last crossing.
-    last_cross = np.where(node_is_cross, np.arange(n_nodes), -1)
-    cell_after = _forward_fill_cyclic(last_cross, node_loop, node_is_cross)
-    node_cell = node_entered[cell_after]
+    nxt = _next_in_chain(node_loop, closed)
+    node_cell = _cells_after(nodes, closed, lambda xy: _locate(grid, xy, corner_xy))
     # Consistency: a crossing leaves the cell the curve was in.
-    prev = np.empty(n_nodes, np.int64)
-    prev[nxt] = np.arange(n_nodes)
-    bad = node_is_cross & np.any(node_exited != node_cell[prev], axis=1)
+    prev = np.arange(n_nodes)
+    has_next = nxt != np.arange(n_nodes)
+    prev[nxt[has_next]] = np.flatnonzero(has_next)
+    bad = node_is_cross & np.any(nodes.exited != node_cell[prev], axis=1)
     if bad.any():
         conflicts.append((NUMERIC, node_xy[bad]))
+    if np.any(node_cell[:, 0] == np.iinfo(np.int64).min):
+        conflicts.append((NUMERIC, node_xy[node_cell[:, 0] == np.iinfo(np.int64).min]))
+        return _failed(conflicts, retry)
 
-    # ---- chords: node → next node --------------------------------------------------------
-    ch_a, ch_b = np.arange(n_nodes), nxt
-    ch_cell = node_cell
+    # ---- chords: node → next node of its chain -------------------------------------------
+    ch_a = np.flatnonzero(has_next)
+    ch_b = nxt[ch_a]
+    ch_chain = node_loop[ch_a]
+    ch_cell = node_cell[ch_a]
     ch_cell_key = pack(ch_cell[:, 0], ch_cell[:, 1])
     pa, pb = node_xy[ch_a], node_xy[ch_b]
+    # Nodes of a junction (one per chain end meeting there) share one key.
+    rep = np.arange(n_nodes)
+    grouped = np.flatnonzero(nodes.group >= 0)
+    if len(grouped):
+        first = np.full(int(nodes.group.max()) + 1, n_nodes)
+        np.minimum.at(first, nodes.group[grouped], grouped)
+        rep[grouped] = first[nodes.group[grouped]]
+    node_key = NONGRID + rep.astype(np.int64)
 
     # Deviation of the curve from its chords.
     dev_conf = _chord_deviation(
-        node_param,
-        node_loop,
-        ch_a,
-        ch_b,
-        pa,
-        pb,
-        starts,
-        loop_id,
-        loop_first_seg,
-        seg_counts,
-        sharp,
-        s,
+        node_param, node_loop, ch_a, ch_b, pa, pb, starts, loop_first_seg, seg_counts, s
     )
     if len(dev_conf):
         conflicts.append((TIGHT_BEND, dev_conf))
 
     # Chords in one cell must not cross.
-    if n_nodes:
+    if len(ch_a):
         chord_lines = shapely.linestrings(np.stack([pa, pb], axis=1))
         ctree = shapely.STRtree(chord_lines)
         x1, x2 = ctree.query(chord_lines, predicate="intersects")
         m = (x1 < x2) & (ch_cell_key[x1] == ch_cell_key[x2])
         x1, x2 = x1[m], x2[m]
-        share = (ch_b[x1] == ch_a[x2]) | (ch_a[x1] == ch_b[x2])
+        ka1, kb1, ka2, kb2 = (
+            node_key[ch_a[x1]],
+            node_key[ch_b[x1]],
+            node_key[ch_a[x2]],
+            node_key[ch_b[x2]],
+        )
+        share = (kb1 == ka2) | (ka1 == kb2) | (ka1 == ka2) | (kb1 == kb2)
         x1 = x1[~share]
         if len(x1):
             conflicts.append((CLOSE_CURVES, (pa[x1] + pb[x1]) / 2))
@@ -299,7 +309,7 @@ def cut(
         ],
         axis=1,
     )
-    if n_nodes:
+    if len(ch_a):
         _, dist, _ = closest_on_segments(
             corners.reshape(-1, 2), np.repeat(pa, 4, axis=0), np.repeat(pb, 4, axis=0)
         )
@@ -315,7 +325,8 @@ def cut(
     # Sharp vertices keep clear of their cell's sides (several may share a cell now that the
     # polygons around them are made convex by diagonals, below).
     for v in np.flatnonzero(~node_is_cross):
-        quad = corners[v]
+        c = node_cell[v : v + 1]
+        quad = [corner_xy(c + o)[0] for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
         dside = min(_point_line_distance(node_xy[v], quad[k], quad[(k + 1) % 4]) for k in range(4))
         if dside < tol.MIN_FEATURE_CLEARANCE * s:
             conflicts.append((CROWDED_FEATURE, node_xy[v][None, :]))
@@ -336,7 +347,6 @@ def cut(
     side_is_d = np.isin(left_key, d_cells) | np.isin(right_key, d_cells)
     dsides = np.flatnonzero(side_is_d)
 
-    node_key = NONGRID + np.arange(n_nodes, dtype=np.int64)
     a_key = grid_key(2 * side_a[:, 0], 2 * side_a[:, 1])
     b_key = grid_key(2 * side_b[:, 0], 2 * side_b[:, 1])
 
@@ -386,7 +396,7 @@ def cut(
     lk = np.where(np.isin(left_key, d_cells), left_key, -1)
     rk = np.where(np.isin(right_key, d_cells), right_key, -1)
 
-    n_ch = n_nodes
+    n_ch = len(ch_a)
     ch_mid_key = NONGRID + next_free + np.arange(n_ch, dtype=np.int64)
     next_free += n_ch
     # Node positions for every key.
@@ -397,13 +407,13 @@ def cut(
         return uxy[np.searchsorted(uk, keys)]
 
     sharp_keys = node_key[~node_is_cross]
-    diag = (np.zeros(0, np.int64),) * 3
+    ch_left, ch_right = curves.left[ch_chain], curves.right[ch_chain]
+    diag = (np.zeros(0, np.int64),) * 4
     for attempt in range(2):
         n_diag = len(diag[0])
         diag_mid_key = NONGRID + next_free + np.arange(n_diag, dtype=np.int64)
         # Half-edges: forward then backward of each edge.
-        # kind: 0 side, 1 chord forward (curve direction), 2 chord backward, 3 diagonal (only
-        # ever drawn inside a meshed polygon).
+        # kind: 0 side, 1 chord forward (curve direction), 2 chord backward, 3 diagonal.
         h_tail = np.concatenate([e_tail, e_head, node_key[ch_a], node_key[ch_b], diag[0], diag[1]])
         h_head = np.concatenate([e_head, e_tail, node_key[ch_b], node_key[ch_a], diag[1], diag[0]])
         h_left = np.concatenate(
@@ -417,6 +427,10 @@ def cut(
                 np.full(2 * n_diag, 3, np.int8),
             ]
         )
+        # The region on the left of each half-edge where it is known: a chord's left and right
+        # regions; a diagonal's, the region of the polygon it split.
+        unknown = np.full(2 * n_side_edges, UNKNOWN, np.int64)
+        h_region = np.concatenate([unknown, ch_left, ch_right, diag[3], diag[3]])
         h_mid = np.concatenate(
             [mid_key_side, mid_key_side, ch_mid_key, ch_mid_key, diag_mid_key, diag_mid_key]
         )
@@ -431,17 +445,17 @@ def cut(
         np.minimum.at(fmin, face, h_left)
         np.maximum.at(fmax, face, h_left)
         piece = (fmin[face] >= 0) & (fmin[face] == fmax[face])
-        fwd = np.zeros(n_half, bool)
-        bwd = np.zeros(n_half, bool)
-        has_diag = np.zeros(n_half, bool)
-        np.logical_or.at(fwd, face, h_kind == 1)
-        np.logical_or.at(bwd, face, h_kind == 2)
-        np.logical_or.at(has_diag, face, h_kind == 3)
-        contradictory = piece & fwd[face] & bwd[face]
+        known = h_region != UNKNOWN
+        rmax = np.full(n_half, UNKNOWN, np.int64)
+        rmin = np.full(n_half, np.iinfo(np.int64).max)
+        np.maximum.at(rmax, face[known], h_region[known])
+        np.minimum.at(rmin, face[known], h_region[known])
+        contradictory = piece & known & (rmin[face] != rmax[face])
         if contradictory.any():
             return _failed([(CLOSE_CURVES, tail_xy[contradictory])])
-        # Faces with no chord: inside when split off a meshed polygon by a diagonal, else by a
-        # point-in-polygon test at the vertex average.
+        has_chord = np.zeros(n_half, bool)
+        np.logical_or.at(has_chord, face, (h_kind == 1) | (h_kind == 2))
+        # Faces touching no chord or diagonal: the region holding their vertex average.
         cnt = np.bincount(face, minlength=n_half).astype(np.float64)
         cen = (
             np.column_stack(
@@ -454,11 +468,11 @@ def cut(
         )
         piece_face = np.zeros(n_half, bool)
         piece_face[face[piece]] = True
-        inside_face = fwd | has_diag
-        chordless = np.flatnonzero(piece_face & ~inside_face & ~bwd)
-        if len(chordless):
-            inside_face[chordless] = inside_test(cen[chordless])
-        keep = piece & inside_face[face]
+        face_region = rmax.copy()
+        unlabelled = np.flatnonzero(piece_face & (rmax == UNKNOWN))
+        if len(unlabelled):
+            face_region[unlabelled] = region_of(cen[unlabelled])
+        keep = piece & (face_region[face] >= 0)
         # Corners of meshed polygons: a reflex one, or a wide one at a sharp vertex, is split.
         nxt_xy = pos(h_head[nxt_h])
         turn = cross2(head_xy - tail_xy, nxt_xy - head_xy)
@@ -469,7 +483,7 @@ def cut(
         if attempt == 1:
             return _failed([(CROWDED_FEATURE, head_xy[split])])
         diag = _convex_diagonals(
-            np.unique(face[split]), face, nxt_h, h_head, head_xy, h_left, sharp_keys
+            np.unique(face[split]), face, nxt_h, h_head, head_xy, h_left, face_region, sharp_keys
         )
         if len(diag[0]) == 0:
             return _failed([(CROWDED_FEATURE, head_xy[split])])
@@ -514,7 +528,8 @@ def cut(
         face=f_compact,
         mid=h_mid[kept],
         n_faces=len(fids),
-        face_cut=fwd[fids],
+        face_cut=has_chord[fids],
+        face_region=face_region[fids],
         node_keys=np.concatenate([uk, mid_keys]),
         node_xy=np.concatenate([uxy, mid_xy]),
         chord_mid_keys=ch_mid_key,
@@ -530,8 +545,9 @@ class _Nodes:
     """The nodes of the loops (crossings and sharp vertices), parallel ``(n,)`` arrays.
 
     ``param`` is the curve parameter (segment index + fraction), ``side`` the crossed side (-1
-    for a sharp vertex), ``t`` the position along it, ``entered``/``exited`` the ``(n, 2)``
-    cells the curve enters and leaves there.
+    for a kept vertex), ``t`` the position along it, ``entered``/``exited`` the ``(n, 2)``
+    cells the curve enters and leaves there, ``group`` the junction a chain end belongs to
+    (−1 otherwise).
     """
 
     param: np.ndarray
@@ -542,6 +558,7 @@ class _Nodes:
     t: np.ndarray
     entered: np.ndarray
     exited: np.ndarray
+    group: np.ndarray
 
     def take(self, index) -> _Nodes:
         """The same selection (a mask or an order) of every array."""
@@ -560,6 +577,7 @@ def _failed(conflicts: list, retry: np.ndarray | None = None) -> Polygons:
         0,
         np.zeros(0, bool),
         z,
+        z,
         np.zeros((0, 2)),
         z,
         np.zeros((0, 2)),
@@ -569,34 +587,73 @@ def _failed(conflicts: list, retry: np.ndarray | None = None) -> Polygons:
     )
 
 
-def _cyclic_next(loop: np.ndarray) -> np.ndarray:
-    """Index of the next node of the same loop, wrapping (nodes sorted by loop, then param)."""
+def _next_in_chain(loop: np.ndarray, closed: np.ndarray) -> np.ndarray:
+    """Index of the next node of the same chain (nodes sorted by chain, then parameter).
+
+    A closed chain wraps to its first node; the last node of an open chain is its own next.
+    """
     n = len(loop)
-    idx = np.arange(n)
-    nxt = idx + 1
+    nxt = np.arange(n) + 1
     if n == 0:
         return nxt
     last = np.ones(n, bool)
     last[:-1] = loop[1:] != loop[:-1]
     first_of = np.searchsorted(loop, loop)
-    nxt[last] = first_of[last]
+    nxt[last] = np.where(closed[loop[last]], first_of[last], np.flatnonzero(last))
     return nxt
 
 
-def _forward_fill_cyclic(last_cross, loop, is_cross):
-    """For each node, the index of the last crossing at or before it in its loop (cyclic).
+def _cells_after(nodes, closed, locate) -> np.ndarray:
+    """``(n, 2)``: the cell the curve is in just after each node.
 
-    Nodes are sorted by loop; every loop kept here has at least one crossing.
+    After a crossing it is the cell entered; after a kept vertex, the cell of the last crossing
+    before it — on a closed chain possibly wrapping to the chain's last crossing, on an open
+    chain the cell its first crossing leaves, or, with no crossing at all, the cell holding the
+    chain's first node (``locate``).
     """
-    if len(loop) == 0:
-        return last_cross
-    filled = np.maximum.accumulate(last_cross)
-    first_of = np.searchsorted(loop, loop)
-    loop_last = np.full(int(loop.max()) + 1, -1)
-    cidx = np.flatnonzero(is_cross)
-    np.maximum.at(loop_last, loop[cidx], cidx)
-    # Before a loop's first crossing the curve is still in the cell of its last crossing.
-    return np.where(filled < first_of, loop_last[loop], filled)
+    n = len(nodes.loop)
+    out = np.zeros((n, 2), np.int64)
+    if n == 0:
+        return out
+    idx = np.arange(n)
+    filled = np.maximum.accumulate(np.where(nodes.is_cross, idx, -1))
+    first_of = np.searchsorted(nodes.loop, nodes.loop)
+    n_loops = len(closed)
+    cidx = idx[nodes.is_cross]
+    last_c = np.full(n_loops, -1)
+    np.maximum.at(last_c, nodes.loop[cidx], cidx)
+    first_c = np.full(n_loops, n)
+    np.minimum.at(first_c, nodes.loop[cidx], cidx)
+    own = filled >= first_of
+    out[own] = nodes.entered[filled[own]]
+    lp = nodes.loop
+    wrap = ~own & closed[lp]
+    out[wrap] = nodes.entered[last_c[lp[wrap]]]
+    lead = ~own & ~closed[lp] & (first_c[lp] < n)
+    out[lead] = nodes.exited[first_c[lp[lead]]]
+    alone = ~own & ~closed[lp] & (first_c[lp] == n)
+    if alone.any():
+        out[alone] = locate(nodes.xy[first_of[alone]])
+    return out
+
+
+def _locate(grid, xy: np.ndarray, corner_xy) -> np.ndarray:
+    """``(k, 2)`` level-0 cells of the moved grid holding each point (INT64_MIN if none)."""
+    base = grid.cell_of(xy)
+    out = np.full((len(xy), 2), np.iinfo(np.int64).min)
+    found = np.zeros(len(xy), bool)
+    for di in (0, -1, 1):
+        for dj in (0, -1, 1):
+            c = base + [di, dj]
+            quad = [corner_xy(c + o) for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
+            inside = np.ones(len(xy), bool)
+            for k in range(4):
+                a, b = quad[k], quad[(k + 1) % 4]
+                inside &= cross2(b - a, xy - a) >= 0
+            hit = inside & ~found
+            out[hit] = c[hit]
+            found |= hit
+    return out
 
 
 def _curve_vertex_range(pa_param, pb_param, loop_count):
@@ -635,9 +692,7 @@ def _excursion_depth(idx, nxt, nodes, starts, loop_first_seg, seg_counts, a_xy, 
     return depth
 
 
-def _chord_deviation(
-    param, loop, ch_a, ch_b, pa, pb, starts, loop_id, loop_first_seg, seg_counts, sharp, s
-):
+def _chord_deviation(param, loop, ch_a, ch_b, pa, pb, starts, loop_first_seg, seg_counts, s):
     if len(ch_a) == 0:
         return np.zeros((0, 2))
     first = loop_first_seg[loop[ch_a]]
@@ -727,15 +782,15 @@ def _interior_angle(a, b, c) -> np.ndarray:
     return np.where(ang < 0, ang + 360.0, ang)
 
 
-def _convex_diagonals(faces, face, nxt_h, h_head, head_xy, h_left, sharp_keys):
+def _convex_diagonals(faces, face, nxt_h, h_head, head_xy, h_left, face_region, sharp_keys):
     """Diagonals that split each of ``faces`` into convex polygons, wide sharp corners split.
 
     A polygon is walked from its half-edges; while it has a corner to split (reflex, or wider
     than ``MAX_FEATURE_WEDGE`` at a sharp vertex), the diagonal from that corner to the visible
     vertex that best bisects it is added and both halves are treated again. Loops over the few
-    polygons around sharp vertices only. Returns ``(tail keys, head keys, cell keys)``.
+    polygons around sharp vertices only. Returns ``(tail keys, head keys, cell keys, regions)``.
     """
-    tails, heads, cells = [], [], []
+    tails, heads, cells, regions = [], [], [], []
     sharp = set(sharp_keys.tolist())
     for f in faces.tolist():
         h0 = int(np.flatnonzero(face == f)[0])
@@ -748,6 +803,7 @@ def _convex_diagonals(faces, face, nxt_h, h_head, head_xy, h_left, sharp_keys):
         keys = [int(h_head[h]) for h in ring]
         xy = head_xy[ring]
         cell = int(h_left[h0])
+        region = int(face_region[f])
         stack = [list(range(len(keys)))]
         while stack:
             poly = stack.pop()
@@ -758,10 +814,11 @@ def _convex_diagonals(faces, face, nxt_h, h_head, head_xy, h_left, sharp_keys):
             tails.append(keys[poly[i]])
             heads.append(keys[poly[j]])
             cells.append(cell)
+            regions.append(region)
             a, b = min(i, j), max(i, j)
             stack.append(poly[a : b + 1])
             stack.append(poly[b:] + poly[: a + 1])
-    as_array = [np.asarray(x, dtype=np.int64) for x in (tails, heads, cells)]
+    as_array = [np.asarray(x, dtype=np.int64) for x in (tails, heads, cells, regions)]
     return tuple(as_array)
 
 

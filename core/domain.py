@@ -1,4 +1,4 @@
-"""Domain: the input curves and points, read, validated and oriented (paper section 2, input).
+"""Domain: the input curves and points, read and validated (paper section 2, input).
 
 A domain is a set of curves (polylines, closed or open) and isolated points, in the plane. This
 module reads it from the JSON format of ``ARCHITECTURE.md`` section 4 or from an SVG file
@@ -7,15 +7,14 @@ relies on:
 
 * every closed curve is a simple polygon (no repeated, self-touching or self-crossing points) of
   at least three distinct points and positive area;
-* closed curves do not touch or cross one another, so the even-odd nesting of the loops defines
-  the meshed area: a loop inside an odd number of loops is a hole;
-* each loop is oriented so that the meshed area lies on its **left** (outer boundaries
-  counter-clockwise, holes clockwise).
+* loops may touch or cross one another: they are noded into an arrangement of chains and faces
+  (:mod:`core.arrangement`), and the fill rule says which faces are meshed, each a region;
+* each loop is oriented with its even-odd interior on its left.
 
 Two repairs are made, and logged: duplicate consecutive points (and a closing point that
 repeats the first) are merged, and a part of a loop with zero width (a spike that retraces
-itself, as font outlines have) is dropped when the loop's area is unchanged. Everything else wrong is a :class:`~core.errors.InvalidDomainError` that says what
-and where.
+itself, as font outlines have) is dropped when the loop's area is unchanged. Everything else
+wrong is a :class:`~core.errors.InvalidDomainError` that says what and where.
 """
 
 from __future__ import annotations
@@ -31,7 +30,9 @@ import shapely
 from shapely.validation import explain_validity, make_valid
 
 from . import tolerances as tol
-from .errors import InvalidDomainError
+from .arrangement import Arrangement
+from .arrangement import build as build_arrangement
+from .errors import InvalidDomainError, InvalidOptionError
 
 log = logging.getLogger(__name__)
 
@@ -133,23 +134,32 @@ class Domain:
         x0, y0, x1, y1 = self.bounds
         return float(max(x1 - x0, y1 - y0))
 
-    def validated(self) -> ValidDomain:
-        """Check every rule of the module docstring; return the oriented loops."""
-        return _validate(self)
+    def validated(self, fill: str = "evenodd") -> ValidDomain:
+        """Check every rule of the module docstring; return the domain ready to mesh.
+
+        ``fill`` is ``"evenodd"`` (nesting makes holes, like SVG and Blender's curve fill) or
+        ``"union"`` (every bounded face of the curves is meshed, each its own region).
+        """
+        if fill not in ("evenodd", "union"):
+            raise InvalidOptionError(f'fill must be "evenodd" or "union", got {fill!r}')
+        return _validate(self, fill)
 
 
 @dataclass(frozen=True)
 class ValidDomain:
-    """The validated, oriented domain the pipeline works on.
+    """The validated domain the pipeline works on.
 
-    ``loops`` are ``(n_i, 2) float64`` arrays with the meshed area on their left.
-    ``region`` is the meshed area as a shapely geometry (even-odd fill of the loops).
+    ``loops`` are the validated input loops, ``(n_i, 2) float64``, oriented with the even-odd
+    interior on their left. ``arrangement`` holds the chains and regions the mesh is built on
+    (see :mod:`core.arrangement`); ``region`` is the whole meshed area as a shapely geometry.
     """
 
     loops: tuple
     region: object
     extent: float
     bounds: tuple
+    fill: str
+    arrangement: Arrangement
 
     @property
     def area(self) -> float:
@@ -157,18 +167,30 @@ class ValidDomain:
 
     @property
     def perimeter(self) -> float:
-        return float(sum(_loop_length(p) for p in self.loops))
+        """Total length of the curves the mesh carries (boundaries and region borders)."""
+        a = self.arrangement
+        return float(
+            sum(
+                _loop_length(c)
+                if closed
+                else float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum())
+                for c, closed in zip(a.chains, a.closed)
+            )
+        )
 
     def segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """All loop segments: ``starts (m,2)``, ``ends (m,2)``, ``loop id (m,)``.
+        """All chain segments: ``starts (m,2)``, ``ends (m,2)``, ``chain id (m,)``.
 
-        Segment ``k`` of loop ``i`` runs from point ``k`` to point ``k+1`` (wrapping), so the
-        segments of each loop are contiguous and in curve order.
+        Segment ``k`` of chain ``i`` runs from point ``k`` to point ``k+1`` (wrapping on closed
+        chains), so the segments of each chain are contiguous and in curve order.
         """
-        starts = np.concatenate(self.loops)
-        ends = np.concatenate([np.roll(p, -1, axis=0) for p in self.loops])
-        ids = np.concatenate([np.full(len(p), i) for i, p in enumerate(self.loops)])
-        return starts, ends, ids
+        a = self.arrangement
+        starts = [c if closed else c[:-1] for c, closed in zip(a.chains, a.closed)]
+        ends = [
+            np.roll(c, -1, axis=0) if closed else c[1:] for c, closed in zip(a.chains, a.closed)
+        ]
+        ids = [np.full(len(st), i) for i, st in enumerate(starts)]
+        return np.concatenate(starts), np.concatenate(ends), np.concatenate(ids)
 
 
 def _as_curve(c) -> Curve:
@@ -204,7 +226,7 @@ def _fmt(xy) -> str:
     return f"({xy[0]:.6g}, {xy[1]:.6g})"
 
 
-def _validate(domain: Domain) -> ValidDomain:
+def _validate(domain: Domain, fill: str) -> ValidDomain:
     if not domain.curves:
         raise InvalidDomainError("the domain has no curves: give at least one closed loop")
     for i, c in enumerate(domain.curves):
@@ -272,19 +294,9 @@ def _validate(domain: Domain) -> ValidDomain:
             )
         loops.append(p)
 
-    rings = [shapely.LinearRing(p) for p in loops]
     polys = [shapely.Polygon(p) for p in loops]
-    tree = shapely.STRtree(rings)
-    a, b = tree.query(rings, predicate="intersects")
-    for i, j in zip(a.tolist(), b.tolist()):
-        if i < j:
-            where = shapely.intersection(rings[i], rings[j]).representative_point()
-            raise InvalidDomainError(
-                f"curves {i} and {j} touch or cross near ({where.x:.6g}, {where.y:.6g}); "
-                "loops of a domain must be disjoint (one inside another makes a hole)"
-            )
-
-    # Even-odd nesting: a loop's depth is the number of loops that contain it.
+    # Even-odd nesting: a loop's depth is the number of loops that contain it (loops may cross
+    # one another; the arrangement below nodes them).
     depth = np.zeros(len(loops), dtype=int)
     ptree = shapely.STRtree(polys)
     probe = shapely.points([p[0] for p in loops])
@@ -298,11 +310,20 @@ def _validate(domain: Domain) -> ValidDomain:
         want_ccw = d % 2 == 0
         oriented.append(p if ccw == want_ccw else p[::-1].copy())
 
-    region = shapely.Polygon()
-    for p, d in sorted(zip(oriented, depth), key=lambda t: t[1]):
-        poly = shapely.Polygon(p)
-        region = region.union(poly) if d % 2 == 0 else region.difference(poly)
-    return ValidDomain(loops=tuple(oriented), region=region, extent=extent, bounds=domain.bounds)
+    arr = build_arrangement(oriented, fill, extent)
+    if not arr.regions:
+        raise InvalidDomainError(
+            f"nothing to mesh: no face of the curves is inside under fill {fill!r}"
+        )
+    region = shapely.union_all(np.asarray(arr.regions, dtype=object))
+    return ValidDomain(
+        loops=tuple(oriented),
+        region=region,
+        extent=extent,
+        bounds=domain.bounds,
+        fill=fill,
+        arrangement=arr,
+    )
 
 
 def _drop_zero_width_parts(p: np.ndarray, i: int, extent: float) -> np.ndarray:

@@ -23,16 +23,17 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import shapely
 
 from . import quadtree
 from . import tolerances as tol
-from .cut import CLOSE_CURVES, NONGRID, cut
+from .cut import CLOSE_CURVES, CROWDED_FEATURE, NONGRID, cut
 from .domain import Domain, ValidDomain
 from .errors import InvalidOptionError, TooManyElementsError, UnresolvedFeatureError
-from .geometry import segment_tree
+from .geometry import cross2, segment_tree
 from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
 from .repel import clear_features
@@ -57,6 +58,7 @@ def quad_mesh(
     delta: float = tol.DELTA,
     grading: int = 1,
     sharp_angle: float = 30.0,
+    fill: str = "evenodd",
     min_size: float | None = None,
     max_elements: int = 5_000_000,
     progress: Callable[[str, float], None] | None = None,
@@ -76,6 +78,9 @@ def quad_mesh(
         Rings of equal-size cells kept at each level away from the boundary (≥ 1).
     sharp_angle : float
         A curve vertex turning by more than this (degrees) is kept exactly as a mesh vertex.
+    fill : {"evenodd", "union"}
+        Which faces of the curves are meshed (ignored when ``domain`` is already validated):
+        even-odd nesting (holes), or every bounded face as its own region.
     min_size : float, optional
         Smallest cell size refinement may reach (default s / 64). Refinement halves the cell
         size of the whole boundary band (constraint C1), and stops early at ``max_elements``.
@@ -84,7 +89,7 @@ def quad_mesh(
     progress : callable(stage, fraction), optional
     """
     t_start = time.perf_counter()
-    dom = domain if isinstance(domain, ValidDomain) else domain.validated()
+    dom = domain if isinstance(domain, ValidDomain) else domain.validated(fill)
     t_validate = time.perf_counter() - t_start
     size = dom.extent / 40.0 if size is None else size
     _check_options(dom, size, repel, delta, grading, sharp_angle, min_size, max_elements)
@@ -97,14 +102,9 @@ def quad_mesh(
             f"{size * math.sqrt(estimate / max_elements):.6g} or raise max_elements"
         )
 
-    starts, ends, loop_id = dom.segments()
-    turning = _turning(dom.loops)
-    tree = segment_tree(starts, ends)
-    region = dom.region
-    shapely.prepare(region)
-
-    def inside(xy: np.ndarray) -> np.ndarray:
-        return shapely.contains_xy(region, xy[:, 0], xy[:, 1])
+    curves = _Curves.of(dom)
+    tree = segment_tree(curves.starts, curves.ends)
+    region_of = _region_locator(dom)
 
     s = float(size)
     attempts = []
@@ -112,12 +112,10 @@ def quad_mesh(
         result = _mesh_at(
             dom,
             s,
-            starts,
-            ends,
-            loop_id,
-            _features_at_scale(dom.loops, turning, sharp_angle, s),
+            curves,
+            curves.features(sharp_angle, s),
             tree,
-            inside,
+            region_of,
             repel,
             delta,
             grading,
@@ -188,81 +186,155 @@ def _estimate_elements(dom: ValidDomain, size: float) -> float:
     return band + min(interior, 4.0 * band * max(1.0, math.log2(max(interior, 2.0))))
 
 
-def _turning(loops) -> np.ndarray:
-    """``(m,)`` absolute turning angle (degrees) at every loop vertex."""
-    out = []
-    for p in loops:
-        din = p - np.roll(p, 1, axis=0)
-        dout = np.roll(p, -1, axis=0) - p
-        cross = din[:, 0] * dout[:, 1] - din[:, 1] * dout[:, 0]
-        dot = np.einsum("ij,ij->i", din, dout)
-        out.append(np.degrees(np.abs(np.arctan2(cross, dot))))
-    return np.concatenate(out)
+@dataclass(frozen=True)
+class _Curves:
+    """The chains of the arrangement as flat arrays, built once per domain.
 
-
-def _features_at_scale(loops, turning, sharp_angle, s) -> np.ndarray:
-    """``(m,) bool``: the sharp vertices kept as mesh vertices at cell size ``s``.
-
-    A vertex is sharp when it turns by more than ``sharp_angle``. Sharp vertices closer than
-    ``FEATURE_MERGE`` × s along their loop are one corner at this scale (Blender samples a
-    font's corner as two or three kinks a thousandth apart); of each such run only the vertex
-    that turns most is kept, and the chords pass the others within a fraction of the cell.
+    Segments: ``starts``, ``ends (m, 2)``, ``chain (m,)`` in curve order. Vertices: ``xy (V, 2)``,
+    ``vchain (V,)``, ``param (V,)`` (segment index of the vertex: chain's first segment + local
+    index), ``turn (V,)`` turning angle in degrees (``inf`` at the ends of open chains, which
+    are junctions), ``junction (V,)`` an id shared by coincident chain ends (else −1),
+    ``prev``/``next (V, 2)`` the neighbouring vertices (an open end uses its only neighbour).
     """
-    sharp = turning > sharp_angle
-    keep = sharp.copy()
-    start = 0
-    for p in loops:
-        n = len(p)
-        idx = np.flatnonzero(sharp[start : start + n])
-        if len(idx) > 1:
-            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-            perimeter = arc[-1] + np.linalg.norm(p[0] - p[-1])
-            gap = np.diff(np.concatenate([arc[idx], [arc[idx[0]] + perimeter]]))
-            new_run = gap >= tol.FEATURE_MERGE * s  # gap after each sharp vertex
+
+    starts: np.ndarray
+    ends: np.ndarray
+    chain: np.ndarray
+    closed: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    xy: np.ndarray
+    vchain: np.ndarray
+    param: np.ndarray
+    turn: np.ndarray
+    junction: np.ndarray
+    prev: np.ndarray
+    next: np.ndarray
+
+    @classmethod
+    def of(cls, dom: ValidDomain) -> _Curves:
+        arr = dom.arrangement
+        starts, ends, chain = dom.segments()
+        first_seg = np.searchsorted(chain, np.arange(len(arr.chains)))
+        xy, vchain, param, turn, prev, nxt, is_end = [], [], [], [], [], [], []
+        for i, (c, closed) in enumerate(zip(arr.chains, arr.closed)):
+            n = len(c)
+            p_prev = np.roll(c, 1, axis=0)
+            p_next = np.roll(c, -1, axis=0)
+            ends_ = np.zeros(n, bool)
+            if not closed:
+                p_prev[0], p_next[-1] = c[1], c[-2]
+                ends_[[0, -1]] = True
+            din, dout = c - p_prev, p_next - c
+            if not closed:
+                din[0], dout[-1] = dout[0], din[-1]
+            t = np.degrees(np.abs(np.arctan2(cross2(din, dout), np.einsum("ij,ij->i", din, dout))))
+            t[ends_] = np.inf
+            xy.append(c)
+            vchain.append(np.full(n, i))
+            param.append(first_seg[i] + np.arange(n, dtype=np.float64))
+            turn.append(t)
+            prev.append(p_prev)
+            nxt.append(p_next)
+            is_end.append(ends_)
+        xy = np.concatenate(xy)
+        is_end = np.concatenate(is_end)
+        junction = np.full(len(xy), -1, np.int64)
+        if is_end.any():
+            _, jid = np.unique(xy[is_end], axis=0, return_inverse=True)
+            junction[is_end] = jid.ravel()
+        return cls(
+            starts,
+            ends,
+            chain,
+            arr.closed,
+            arr.left,
+            arr.right,
+            xy,
+            np.concatenate(vchain),
+            np.concatenate(param),
+            np.concatenate(turn),
+            junction,
+            np.concatenate(prev),
+            np.concatenate(nxt),
+        )
+
+    def features(self, sharp_angle: float, s: float) -> np.ndarray:
+        """``(V,) bool``: the vertices kept as mesh vertices at cell size ``s``.
+
+        Junctions always; a vertex turning by more than ``sharp_angle`` unless another sharp
+        vertex of its chain within ``FEATURE_MERGE`` × s turns more (Blender samples a font's
+        corner as two or three kinks a thousandth apart: one corner at this scale), so the
+        chords pass the dropped ones within a fraction of the cell.
+        """
+        sharp = self.turn > sharp_angle
+        keep = sharp.copy()
+        for i in range(len(self.closed)):
+            idx = np.flatnonzero(sharp & (self.vchain == i))
+            if len(idx) < 2:
+                continue
+            c = self.xy[self.vchain == i]
+            base = np.flatnonzero(self.vchain == i)[0]
+            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+            total = arc[-1] + (np.linalg.norm(c[0] - c[-1]) if self.closed[i] else np.inf)
+            local = idx - base
+            gap = np.diff(np.concatenate([arc[local], [arc[local[0]] + total]]))
+            new_run = gap >= tol.FEATURE_MERGE * s  # the gap after each sharp vertex
             run = np.concatenate([[0], np.cumsum(new_run[:-1])])
             if not new_run[-1]:
                 run[run == run[-1]] = 0  # the last run wraps into the first
-            t = turning[start + idx]
-            order = np.lexsort((-t, run))
+            order = np.lexsort((-self.turn[idx], run))
             first = np.ones(len(order), bool)
             first[1:] = run[order][1:] != run[order][:-1]
             drop = np.ones(len(idx), bool)
             drop[order[first]] = False
-            keep[start + idx[drop]] = False
-        start += n
-    return keep
+            drop &= self.junction[idx] < 0  # junctions stay
+            keep[idx[drop]] = False
+        return keep
+
+    def guides(self, feature: np.ndarray, s: float):
+        """Horizontal and vertical segments of half-length s through every kept vertex.
+
+        Each is oriented so that its right side points away from the bisector of the vertex's
+        left wedge: the side a corner exactly on the guide moves to.
+        """
+        idx = np.flatnonzero(feature)
+        if len(idx) == 0:
+            z = np.zeros((0, 2))
+            return z, z
+        v = self.xy[idx]
+        din = v - self.prev[idx]
+        dout = self.next[idx] - v
+        din /= np.linalg.norm(din, axis=1, keepdims=True)
+        dout /= np.linalg.norm(dout, axis=1, keepdims=True)
+        bis = dout - din
+        left_turn = cross2(din, dout) > 0
+        bis = np.where(left_turn[:, None], bis, -bis)
+        ex, ey = np.array([s, 0.0]), np.array([0.0, s])
+        # Horizontal guide: going +x its right is -y; vertical: going +y its right is +x.
+        hx = np.where((bis[:, 1] >= 0)[:, None], 1.0, -1.0)
+        vy = np.where((bis[:, 0] >= 0)[:, None], -1.0, 1.0)
+        return (
+            np.concatenate([v - hx * ex, v - vy * ey]),
+            np.concatenate([v + hx * ex, v + vy * ey]),
+        )
 
 
-def _feature_guides(starts, sharp, loop_id, s):
-    """Horizontal and vertical segments of half-length s through every sharp vertex.
+def _region_locator(dom: ValidDomain):
+    """``region_of(xy (k, 2)) -> (k,) int``: the region holding each point, −1 if none."""
+    regions = np.asarray(dom.arrangement.regions, dtype=object)
+    for r in regions:
+        shapely.prepare(r)
+    tree = shapely.STRtree(regions)
 
-    Each is oriented so that its right side points away from the meshed side of the vertex
-    (the side opposite the bisector of the wedge left of the curve).
-    """
-    idx = np.flatnonzero(sharp)
-    if len(idx) == 0:
-        z = np.zeros((0, 2))
-        return z, z
-    first = np.searchsorted(loop_id, loop_id[idx])
-    last = np.searchsorted(loop_id, loop_id[idx], side="right") - 1
-    prev = np.where(idx == first, last, idx - 1)
-    nxt = np.where(idx == last, first, idx + 1)
-    v = starts[idx]
-    din = v - starts[prev]
-    dout = starts[nxt] - v
-    din /= np.linalg.norm(din, axis=1, keepdims=True)
-    dout /= np.linalg.norm(dout, axis=1, keepdims=True)
-    bis = dout - din
-    left_turn = din[:, 0] * dout[:, 1] - din[:, 1] * dout[:, 0] > 0
-    bis = np.where(left_turn[:, None], bis, -bis)  # points into the meshed wedge
-    ex = np.array([s, 0.0])
-    ey = np.array([0.0, s])
-    # Horizontal guide: going +x its right is -y; orient so that right = -sign(bis_y).
-    hx = np.where((bis[:, 1] >= 0)[:, None], 1.0, -1.0)
-    vy = np.where((bis[:, 0] >= 0)[:, None], -1.0, 1.0)  # going +y its right is +x
-    g_start = np.concatenate([v - hx * ex, v - vy * ey])
-    g_end = np.concatenate([v + hx * ex, v + vy * ey])
-    return g_start, g_end
+    def region_of(xy: np.ndarray) -> np.ndarray:
+        out = np.full(len(xy), -1, np.int64)
+        if len(xy):
+            pi, ri = tree.query(shapely.points(xy), predicate="within")
+            out[pi] = ri
+        return out
+
+    return region_of
 
 
 def _near_cells(grid: Grid, starts, ends, tree, radius: float) -> np.ndarray:
@@ -297,18 +369,18 @@ class _Timer:
             self.progress(name, fraction)
 
 
-def _mesh_at(dom, s, starts, ends, loop_id, sharp, tree, inside, repel, delta, grading, progress):
+def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, progress):
     """One attempt at boundary cell size ``s``: a QuadMesh, or the conflict positions."""
     timer = _Timer(progress)
     grid = quadtree.grid_for(dom.bounds, s)
     d = delta * s
+    starts, ends = curves.starts, curves.ends
     cells = _near_cells(grid, starts, ends, tree, d * (1.0 + 1e-6))
     # Candidate corners: every corner of those cells.
     cx, cy = cells[:, 0], cells[:, 1]
     ck = np.unique(np.concatenate([pack(cx + dx, cy + dy) for dx in (0, 1) for dy in (0, 1)]))
     kx, ky = unpack(ck)
-    guides = _feature_guides(starts, sharp, loop_id, s)
-    kept = sharp
+    guides = curves.guides(feature, s)
     for _attempt in range(1 + CHORD_RETRIES):
         moved = repel_corners(
             ck,
@@ -320,13 +392,18 @@ def _mesh_at(dom, s, starts, ends, loop_id, sharp, tree, inside, repel, delta, g
             repel,
             delta,
             guides=guides,
-            features=starts[sharp],
+            features=curves.xy[feature],
         )
-        kept = sharp
-        if sharp.any():
-            moved, demoted = clear_features(moved, grid, starts[sharp], tree, delta)
-            kept = sharp.copy()
-            kept[np.flatnonzero(sharp)[demoted]] = False
+        kept = feature
+        if feature.any():
+            moved, demoted = clear_features(moved, grid, curves.xy[feature], tree, delta)
+            kept = feature.copy()
+            # Junctions cannot be demoted: a junction whose sides cannot be pushed conflicts.
+            idx = np.flatnonzero(feature)
+            junction_stuck = demoted & (curves.junction[idx] >= 0)
+            if junction_stuck.any():
+                return [(CROWDED_FEATURE, curves.xy[idx[junction_stuck]])]
+            kept[idx[demoted]] = False
         timer.lap("repel", 0.2)
         if len(moved.conflicts):
             return [(CLOSE_CURVES, moved.conflicts)]
@@ -339,9 +416,7 @@ def _mesh_at(dom, s, starts, ends, loop_id, sharp, tree, inside, repel, delta, g
             ]
         )
         cut_cells = np.unique(np.concatenate([cells, around]), axis=0)
-        polys = cut(
-            grid, cut_cells, moved.keys, moved.xy, starts, ends, loop_id, kept, tree, inside
-        )
+        polys = cut(grid, cut_cells, moved.keys, moved.xy, curves, kept, tree, region_of)
         timer.lap("cut", 0.4)
         if not polys.conflicts or len(polys.retry_segments) == 0:
             break
@@ -368,10 +443,12 @@ def _mesh_at(dom, s, starts, ends, loop_id, sharp, tree, inside, repel, delta, g
     sub_quads, sub_face, centre_keys, centre_xy = subdivide(polys, key_base)
     timer.lap("subdivide", 0.7)
 
-    def inside_lattice(xy):
-        return inside(grid.origin + xy * s)
+    def region_of_lattice(xy):
+        return region_of(grid.origin + xy * s)
 
-    t_quads, t_stats = template_quads(leaves, grid.levels, polys.d_cells, inside_lattice)
+    t_quads, t_regions, t_stats = template_quads(
+        leaves, grid.levels, polys.d_cells, region_of_lattice
+    )
     timer.lap("templates", 0.9)
 
     mesh = _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads)
@@ -389,7 +466,7 @@ def _mesh_at(dom, s, starts, ends, loop_id, sharp, tree, inside, repel, delta, g
             "moved_corners": int(len(moved.keys)),
         }
     )
-    regions = np.zeros(len(quads), dtype=np.int64)
+    regions = np.concatenate([polys.face_region[sub_face], t_regions]).astype(np.int64)
     origin = np.concatenate(
         [np.where(polys.face_cut[sub_face], CUT, DEFORMED), np.full(len(t_quads), TEMPLATE)]
     ).astype(np.int8)

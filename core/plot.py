@@ -35,7 +35,7 @@ def plot_mesh(mesh, path: str | Path, title: str | None = None, dpi: int = 130) 
         ]
     )
     colours = palette[mesh.regions % len(palette)]
-    worst = q["angles"].min(axis=1) < 45.0
+    worst = q["angles"].min(axis=1) < 45.0 - 1e-6
     colours[worst] = [0.95, 0.35, 0.30]
     coll = PolyCollection(
         mesh.corners(),

@@ -92,12 +92,13 @@ def _find_leaf(leaf_keys, leaf_level, levels, cx, cy):
 
 
 def template_quads(
-    leaves: Leaves, levels: int, d_cells: np.ndarray, inside_test
-) -> tuple[np.ndarray, dict]:
+    leaves: Leaves, levels: int, d_cells: np.ndarray, region_of
+) -> tuple[np.ndarray, np.ndarray, dict]:
     """Quads of every template leaf inside the domain, as doubled-lattice node keys ``(q, 4)``.
 
-    ``d_cells`` are the packed keys of the subdivided level-0 cells; ``inside_test(xy)`` tells
-    which lattice-unit points are inside the meshed area. Returns the quads and statistics.
+    ``d_cells`` are the packed keys of the subdivided level-0 cells; ``region_of(xy)`` gives the
+    region holding each lattice-unit point (−1 outside). Returns the quads, their regions and
+    statistics.
     """
     order = np.argsort(pack(leaves.ix, leaves.iy))
     ix, iy, lv = leaves.ix[order], leaves.iy[order], leaves.level[order]
@@ -105,9 +106,10 @@ def template_quads(
     w = np.left_shift(np.int64(1), lv)
     is_d = (lv == 0) & np.isin(keys, d_cells)
     centre = np.column_stack([ix + w / 2, iy + w / 2])
-    inside = np.zeros(len(ix), bool)
+    region = np.full(len(ix), -1, np.int64)
     cand = np.flatnonzero(~is_d)
-    inside[cand] = inside_test(centre[cand])
+    region[cand] = region_of(centre[cand])
+    inside = region >= 0
     t = np.flatnonzero(inside)  # template leaves to mesh
     n = len(t)
     tx, ty, tl, tw = ix[t], iy[t], lv[t], w[t]
@@ -139,11 +141,12 @@ def template_quads(
     bits = ((forced | chosen) * np.array([S_BIT, E_BIT, N_BIT, W_BIT])).sum(axis=1)
     assert np.all(np.isin(bits, list(TEMPLATES))), "a template leaf is left with odd parity"
 
-    quads = []
+    quads, regions = [], []
     for pattern, local in TEMPLATES.items():
         sel = np.flatnonzero(bits == pattern)
         if len(sel) == 0:
             continue
+        regions.append(np.repeat(region[t][sel], len(local)))
         loc = np.asarray(local)  # (q, 4)
         ox = _OFFSET[loc, 0][None, :, :] * tw[sel, None, None]
         oy = _OFFSET[loc, 1][None, :, :] * tw[sel, None, None]
@@ -151,12 +154,13 @@ def template_quads(
         Y = 2 * ty[sel, None, None] + oy
         quads.append(grid_key(X, Y).reshape(-1, 4))
     quads = np.concatenate(quads) if quads else np.zeros((0, 4), np.int64)
+    regions = np.concatenate(regions) if regions else np.zeros(0, np.int64)
     stats = {
         "template_leaves": int(n),
         "odd_before_pairing": int(((forced.sum(axis=1)) % 2).sum()),
         "toggled_sides": int(chosen.sum()),
     }
-    return quads, stats
+    return quads, regions, stats
 
 
 def _solve_parity(forced, free, grounded, side_key):

@@ -91,12 +91,8 @@ def cat() -> list:
 
 
 def two_circles() -> list:
-    u = (
-        shapely.Point(-0.5, 0)
-        .buffer(1.0, quad_segs=128)
-        .union(shapely.Point(0.5, 0).buffer(1.0, quad_segs=128))
-    )
-    return ring(u)
+    """Two unit circles 1 apart, as two loops: fill "union" meshes lens and crescents."""
+    return [circle(1.0, 256, (-0.5, 0.0)), circle(1.0, 256, (0.5, 0.0))]
 
 
 def text_outline(text: str, font_path: Path) -> list:
@@ -217,7 +213,7 @@ def main() -> None:
     save("flower", flower(), "five-petal flower r = 1 + 0.3 cos 5t + 0.05 cos 10t")
     save("face", face(), "face: outline with two eyes and a mouth as holes")
     save("cat", cat(), "cat silhouette (rounded union of body, head, ears and tail)")
-    save("two_circles", two_circles(), "union of two unit circles 1 apart")
+    save("two_circles", two_circles(), "two unit circles 1 apart (fill union: three regions)")
     save(
         "text",
         text_outline("QuadMesh&8", mpl_data / "fonts/ttf/DejaVuSans.ttf"),

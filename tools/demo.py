@@ -41,7 +41,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, frac, paper in RUNS:
         path = SAMPLES / (f"{name}.svg" if name == "home_icon" else f"{name}.json")
-        domain = core.Domain.load(path).validated()
+        domain = core.Domain.load(path).validated("union" if name == "two_circles" else "evenodd")
         size = domain.extent * frac
         t = time.perf_counter()
         mesh = core.quad_mesh(domain, size=size)

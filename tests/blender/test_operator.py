@@ -174,3 +174,36 @@ def test_errors_are_reported_and_nothing_changes(scene, make, kw, message):
     with pytest.raises(RuntimeError, match=message):
         fill(**kw)
     assert snapshot(bpy) == before
+
+
+def test_two_overlapping_circles_as_regions_with_materials(scene):
+    a = bpy.ops.curve.primitive_bezier_circle_add(radius=1.0, location=(0, 0, 0))
+    assert a == {"FINISHED"}
+    first = bpy.context.active_object
+    bpy.ops.curve.primitive_bezier_circle_add(radius=1.0, location=(1.0, 0, 0))
+    second = bpy.context.active_object
+    # One object holding both circles: join them so they are one outline with three regions.
+    select_only(first, second)
+    bpy.ops.object.join()
+    assert fill(size=0.1, fill="union", region_materials=True) == {"FINISHED"}
+    new = bpy.context.active_object
+    region = np.empty(len(new.data.polygons), np.int32)
+    new.data.attributes["quadmesh_region"].data.foreach_get("value", region)
+    assert sorted(np.unique(region).tolist()) == [0, 1, 2]
+    assert len(new.data.materials) == 3
+    index = np.empty(len(new.data.polygons), np.int32)
+    new.data.polygons.foreach_get("material_index", index)
+    assert np.array_equal(index, region)
+    seams = np.zeros(len(new.data.edges), bool)
+    new.data.edges.foreach_get("use_seam", seams)
+    boundary_only, _ = expected_boundary(new)
+    assert seams.sum() > boundary_only, "the region borders are seams too"
+
+
+def expected_boundary(ob):
+    """Number of edges used by one face, and by two."""
+    me = ob.data
+    e = np.empty(len(me.loops), np.int64)
+    me.loops.foreach_get("edge_index", e)
+    uses = np.bincount(e, minlength=len(me.edges))
+    return int((uses == 1).sum()), int((uses == 2).sum())

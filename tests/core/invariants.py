@@ -37,10 +37,10 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
     * conforming: every edge in at most two quads, twins opposite; no vertex inside an edge
       (no T-junction / hanging node);
     * edges in one quad lie on the input curves (their ends exactly, their middles within the
-      chord tolerance); the boundary is a set of closed loops;
+      chord tolerance); the boundary is a set of closed loops; region borders lie on the curves;
     * every input curve is carried: each input vertex is within the chord tolerance of the
       mesh boundary, which has the right total length;
-    * the mesh covers the domain: area equal up to the chord error.
+    * the mesh covers the domain: area equal up to the chord error, region by region.
     """
     V, Q = mesh.vertices, mesh.quads
     assert V.ndim == 2 and V.shape[1] == 2 and np.isfinite(V).all()
@@ -64,6 +64,13 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
     u = np.column_stack([ukeys // n, ukeys % n])
     assert cnt.max() <= 2, "an edge is shared by more than two quads"
     boundary = directed[cnt[inv.ravel()] == 1]
+    # Region borders: edges whose two quads belong to different regions.
+    face_of = np.repeat(np.arange(len(Q)), 4)
+    order = np.argsort(inv.ravel(), kind="stable")
+    pair = inv.ravel()[order]
+    twin = np.flatnonzero(pair[1:] == pair[:-1])
+    fa, fb = face_of[order[twin]], face_of[order[twin + 1]]
+    border = directed[order[twin]][mesh.regions[fa] != mesh.regions[fb]]
 
     # No vertex lies inside any edge (a T-junction would).
     extent = domain.extent
@@ -74,10 +81,10 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
     own = (u[ei, 0] == pi) | (u[ei, 1] == pi)
     assert own.all(), f"T-junction: vertex {pi[~own][0]} lies on edge {u[ei[~own][0]]}"
 
-    # Boundary edges are closed loops on the input curves.
+    # Boundary edges form closed loops (a loop may pass a pinch point more than once).
     outdeg = np.bincount(boundary[:, 0], minlength=len(V))
     indeg = np.bincount(boundary[:, 1], minlength=len(V))
-    assert np.array_equal(outdeg, indeg) and outdeg.max() <= 1, "boundary is not closed loops"
+    assert np.array_equal(outdeg, indeg), "boundary is not closed loops"
     starts, ends, _ = domain.segments()
     curve_tree = shapely.STRtree(shapely.linestrings(np.stack([starts, ends], axis=1)))
 
@@ -87,44 +94,37 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
         )[1]
 
     chord_tol = tol.MAX_CHORD_DEVIATION * mesh.size * 1.0001
-    # Along every boundary loop, crossings (and kept corners) alternate with chord midpoints:
-    # the crossings lie exactly on the curves, the midpoints within the chord tolerance.
-    succ = np.full(len(V), -1)
-    succ[boundary[:, 0]] = boundary[:, 1]
-    dist_all = np.full(len(V), np.nan)
-    bv = np.unique(boundary)
-    dist_all[bv] = to_curves(V[bv])
-    assert np.nanmax(dist_all) <= chord_tol, "a boundary vertex is off the curves"
-    seen = np.zeros(len(V), bool)
-    nodes = []
-    for start in bv:
-        if seen[start]:
-            continue
-        loop = [start]
-        seen[start] = True
-        v = succ[start]
-        while v != start:
-            loop.append(v)
-            seen[v] = True
-            v = succ[v]
-        assert len(loop) % 2 == 0, "a boundary loop has an odd number of edges"
-        d = dist_all[np.asarray(loop)]
-        cls = 0 if d[0::2].max() <= d[1::2].max() else 1
-        exact = d[cls::2].max()
-        assert exact <= 1e-7 * extent, f"boundary nodes are {exact:.3g} off the curves"
-        nodes.extend(loop[cls::2])
+    # Crossings (and kept corners) alternate with chord midpoints along every curve: the graph
+    # of curve edges is bipartite, and in each of its components one side (the nodes) lies
+    # exactly on the curves, the other (the midpoints) within the chord tolerance.
+    curve_edges = np.concatenate([boundary, border])
+    dist = np.full(len(V), np.nan)
+    cv = np.unique(curve_edges)
+    dist[cv] = to_curves(V[cv])
+    assert np.nanmax(dist) <= chord_tol, "a boundary vertex is off the curves"
+    nodes = _node_side(curve_edges, dist, 1e-7 * extent)
     mids = 0.5 * (V[boundary[:, 0]] + V[boundary[:, 1]])
     dm = to_curves(mids)
     assert dm.max() <= chord_tol, f"a boundary edge leaves the curve by {dm.max():.3g}"
 
     btree = shapely.STRtree(
-        shapely.linestrings(np.stack([V[boundary[:, 0]], V[boundary[:, 1]]], axis=1))
+        shapely.linestrings(np.stack([V[curve_edges[:, 0]], V[curve_edges[:, 1]]], axis=1))
     )
-    input_pts = np.concatenate(domain.loops)
+    input_pts = np.concatenate(domain.arrangement.chains)
     dc = btree.query_nearest(shapely.points(input_pts), return_distance=True, all_matches=False)[1]
     assert dc.max() <= chord_tol, f"an input vertex is {dc.max():.3g} from the mesh boundary"
-    b_len = np.linalg.norm(V[boundary[:, 1]] - V[boundary[:, 0]], axis=1).sum()
-    assert b_len <= domain.perimeter * (1 + 1e-9), "mesh boundary longer than the curves"
+    b_len = np.linalg.norm(V[curve_edges[:, 1]] - V[curve_edges[:, 0]], axis=1).sum()
+    assert b_len <= domain.perimeter * (1 + 1e-9), "mesh curves longer than the input curves"
+    bm = to_curves(0.5 * (V[border[:, 0]] + V[border[:, 1]])) if len(border) else np.zeros(1)
+    assert bm.max() <= chord_tol, f"a region border leaves the curves by {bm.max():.3g}"
+
+    # Regions: each region's quads cover that face of the arrangement, and no other.
+    for r, face in enumerate(domain.arrangement.regions):
+        got = float(quad_areas(mesh)[mesh.regions == r].sum())
+        assert abs(got - face.area) <= face.length * max(chord_tol, eps), (
+            f"region {r} has area {got:.9g}, its face {face.area:.9g}"
+        )
+    assert set(np.unique(mesh.regions).tolist()) <= set(range(domain.arrangement.n_regions))
 
     area = quad_areas(mesh)
     total = float(area.sum())
@@ -139,3 +139,32 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
         "boundary_length": float(b_len),
         "boundary_nodes": np.asarray(nodes, dtype=np.int64),
     }
+
+
+def _node_side(edges: np.ndarray, dist: np.ndarray, exact: float) -> np.ndarray:
+    """2-colour the curve-edge graph; return the colour class lying exactly on the curves."""
+    adj: dict = {}
+    for a, b in edges.tolist():
+        adj.setdefault(a, []).append(b)
+        adj.setdefault(b, []).append(a)
+    colour: dict = {}
+    nodes = []
+    for start in adj:
+        if start in colour:
+            continue
+        colour[start] = 0
+        comp, stack = [start], [start]
+        while stack:
+            v = stack.pop()
+            for w in adj[v]:
+                if w not in colour:
+                    colour[w] = 1 - colour[v]
+                    comp.append(w)
+                    stack.append(w)
+                else:
+                    assert colour[w] != colour[v], "curve edges do not alternate node/midpoint"
+        side = [[v for v in comp if colour[v] == c] for c in (0, 1)]
+        best = min(side, key=lambda vs: max(dist[vs]))
+        assert max(dist[best]) <= exact, f"boundary nodes are {max(dist[best]):.3g} off the curves"
+        nodes.extend(best)
+    return np.asarray(nodes, dtype=np.int64)

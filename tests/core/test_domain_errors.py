@@ -76,9 +76,9 @@ def test_duplicate_consecutive_points_are_merged():
         assert d.area == pytest.approx(1.0)
 
 
-def test_loops_that_cross_are_refused_with_the_place():
-    with pytest.raises(InvalidDomainError, match=r"curves 0 and 1 touch or cross near"):
-        mesh([circle(1.0, 64), circle(1.0, 64, (1.0, 0.0))])
+def test_unknown_fill_rule():
+    with pytest.raises(InvalidOptionError, match=r'fill must be "evenodd" or "union"'):
+        mesh([square()], fill="nonzero")
 
 
 def test_open_curve_is_refused_with_the_gap():
