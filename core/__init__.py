@@ -12,6 +12,7 @@ relative, so the same code runs as ``core`` under pytest and vendored inside the
 from . import domain
 from .domain import Curve, Domain, ValidDomain
 from .errors import (
+    Cancelled,
     InvalidDomainError,
     InvalidOptionError,
     QuadMeshError,
@@ -19,10 +20,11 @@ from .errors import (
     UnresolvedFeatureError,
 )
 from .mesh import QuadMesh
-from .pipeline import quad_mesh
+from .pipeline import estimate_elements, quad_mesh
 from .quality import quality
 
 __all__ = [
+    "Cancelled",
     "Curve",
     "Domain",
     "InvalidDomainError",
@@ -33,6 +35,7 @@ __all__ = [
     "UnresolvedFeatureError",
     "ValidDomain",
     "domain",
+    "estimate_elements",
     "quad_mesh",
     "quality",
 ]

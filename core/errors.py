@@ -26,3 +26,7 @@ class UnresolvedFeatureError(QuadMeshError):
 
 class TooManyElementsError(QuadMeshError):
     """The requested size would produce more elements than ``max_elements`` allows."""
+
+
+class Cancelled(QuadMeshError):
+    """The caller's progress callback asked to stop; nothing was produced."""

@@ -32,7 +32,12 @@ from . import quadtree
 from . import tolerances as tol
 from .cut import CLOSE_CURVES, CROWDED_FEATURE, NONGRID, cut
 from .domain import Domain, ValidDomain
-from .errors import InvalidOptionError, TooManyElementsError, UnresolvedFeatureError
+from .errors import (
+    Cancelled,
+    InvalidOptionError,
+    TooManyElementsError,
+    UnresolvedFeatureError,
+)
 from .geometry import cross2, segment_tree
 from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
@@ -87,6 +92,7 @@ def quad_mesh(
     max_elements : int
         Refuse, before any work, a request estimated to exceed this many quads.
     progress : callable(stage, fraction), optional
+        Called after each stage; returning ``False`` cancels the work (``core.Cancelled``).
     """
     t_start = time.perf_counter()
     dom = domain if isinstance(domain, ValidDomain) else domain.validated(fill)
@@ -177,6 +183,12 @@ def _check_options(dom, size, repel, delta, grading, sharp_angle, min_size, max_
         raise InvalidOptionError(f"min_size must be in (0, size], got {min_size!r}")
     if max_elements < 1:
         raise InvalidOptionError(f"max_elements must be positive, got {max_elements!r}")
+
+
+def estimate_elements(domain: Domain | ValidDomain, size: float | None = None) -> float:
+    """A generous estimate of the quads ``quad_mesh(domain, size)`` makes, before any work."""
+    dom = domain if isinstance(domain, ValidDomain) else domain.validated()
+    return _estimate_elements(dom, dom.extent / 40.0 if size is None else size)
 
 
 def _estimate_elements(dom: ValidDomain, size: float) -> float:
@@ -365,8 +377,8 @@ class _Timer:
         now = time.perf_counter()
         self.stats["t_" + name] = self.stats.get("t_" + name, 0.0) + now - self.t
         self.t = now
-        if self.progress is not None:
-            self.progress(name, fraction)
+        if self.progress is not None and self.progress(name, fraction) is False:
+            raise Cancelled(f"meshing was cancelled during the {name} stage")
 
 
 def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, progress):

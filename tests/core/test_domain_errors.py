@@ -176,3 +176,19 @@ def shapely_simple(p):
     import shapely
 
     return shapely.LinearRing(p).is_simple
+
+
+def test_progress_reports_every_stage_and_can_cancel():
+    seen = []
+    core.quad_mesh(Domain(curves=[circle()]), size=0.2, progress=lambda s, f: seen.append((s, f)))
+    stages = [s for s, _ in seen]
+    assert stages[:2] == ["repel", "cut"] and stages[-1] == "assemble"
+    assert [f for _, f in seen] == sorted(f for _, f in seen)
+    with pytest.raises(core.Cancelled, match="cancelled during the cut stage"):
+        core.quad_mesh(Domain(curves=[circle()]), size=0.2, progress=lambda s, f: s != "cut")
+
+
+def test_estimate_is_generous():
+    d = Domain(curves=[circle()]).validated()
+    for size in (0.2, 0.05):
+        assert core.estimate_elements(d, size) >= core.quad_mesh(d, size=size).n_quads
