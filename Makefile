@@ -68,6 +68,8 @@ $(BENCH_STAMP): requirements-bench.txt $(STAMP)
 .PHONY: bench
 bench: $(BENCH_STAMP) ## QuadMesh against Gmsh at ~4k/150k/1M quads; writes docs/benchmarks.md
 	$(PY) tools/bench.py
+	$(PY) tools/build_extension.py > /dev/null
+	$(PY) tools/bench_blender.py
 
 .PHONY: clean
 clean: ## remove outputs and caches (keeps .venv)
