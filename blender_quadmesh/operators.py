@@ -34,6 +34,7 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
     size: properties.size_property()
     repel: properties.repel_property()
     fill: properties.fill_property()
+    quality: properties.quality_property()
     sharp_angle: properties.sharp_angle_property()
     grading: properties.grading_property()
     max_elements: properties.max_elements_property()
@@ -76,6 +77,7 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
                     domain,
                     size,
                     repel=self.repel,
+                    quality=self.quality,
                     grading=self.grading,
                     sharp_angle=math.degrees(self.sharp_angle),
                     max_elements=self.max_elements,

@@ -4,7 +4,16 @@ import bpy
 
 from .operators import OBJECT_OT_quadmesh_fill
 
-OPTIONS = ("size", "repel", "fill", "sharp_angle", "grading", "max_elements", "region_materials")
+OPTIONS = (
+    "size",
+    "repel",
+    "fill",
+    "quality",
+    "sharp_angle",
+    "grading",
+    "max_elements",
+    "region_materials",
+)
 
 
 class VIEW3D_PT_quadmesh(bpy.types.Panel):

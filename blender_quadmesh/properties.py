@@ -37,6 +37,21 @@ def fill_property():
     return bpy.props.EnumProperty(name="Fill", items=FILL_ITEMS, default="evenodd")
 
 
+QUALITY_ITEMS = (
+    (
+        "tilt",
+        "Better Angles",
+        "Tilt sides crossed at under 45° and place centres for the best "
+        "angle (about a third slower)",
+    ),
+    ("paper", "Paper", "The paper's algorithm as published"),
+)
+
+
+def quality_property():
+    return bpy.props.EnumProperty(name="Quality", items=QUALITY_ITEMS, default="tilt")
+
+
 def sharp_angle_property():
     return bpy.props.FloatProperty(
         name="Sharp Angle",
@@ -80,6 +95,7 @@ class QuadMeshSettings(bpy.types.PropertyGroup):
     size: size_property()
     repel: repel_property()
     fill: fill_property()
+    quality: quality_property()
     sharp_angle: sharp_angle_property()
     grading: grading_property()
     max_elements: max_elements_property()

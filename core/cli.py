@@ -36,6 +36,12 @@ def _parser() -> argparse.ArgumentParser:
         default="evenodd",
         help="which faces of the curves are meshed (union: each face a region)",
     )
+    m.add_argument(
+        "--quality",
+        choices=["paper", "tilt"],
+        default="paper",
+        help="tilt: better angles (sides crossed below 45° are tilted), ~1/3 slower",
+    )
     m.add_argument("--grading", type=int, default=1)
     m.add_argument("--sharp-angle", type=float, default=30.0)
     m.add_argument("--min-size", type=float, default=None)

@@ -94,6 +94,7 @@ class Polygons:
     d_cells: np.ndarray
     conflicts: list
     retry_segments: np.ndarray
+    crossings: dict | None = None
 
 
 def _side_arrays(cells: np.ndarray):
@@ -537,6 +538,7 @@ def cut(
         d_cells=d_cells,
         conflicts=[],
         retry_segments=np.zeros((0, 2, 2)),
+        crossings={"a": side_a[si], "b": side_b[si], "A": A, "B": B, "X": cx, "tangent": Q - P},
     )
 
 

@@ -41,7 +41,7 @@ from .errors import (
 from .geometry import cross2, segment_tree
 from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
-from .repel import clear_features
+from .repel import clear_features, tilt_moves
 from .repel import repel as repel_corners
 from .subdivide import subdivide
 from .templates import template_quads
@@ -54,6 +54,11 @@ NOT_CONVEX = "a polygon around a sharp corner came out non-convex"
 #: with those chords added to the repelling geometry, before the size is halved.
 CHORD_RETRIES = 2
 
+#: quality="tilt": crossings shallower than this are tilted (ALGORITHM_NOTES.md E), and a side's
+#: end corners may then move up to TILT_MAX_MOVE × s from their lattice points.
+TILT_TARGET = 45.0
+TILT_MAX_MOVE = 0.5
+
 
 def quad_mesh(
     domain: Domain | ValidDomain,
@@ -64,6 +69,7 @@ def quad_mesh(
     grading: int = 1,
     sharp_angle: float = 30.0,
     fill: str = "evenodd",
+    quality: str = "paper",
     min_size: float | None = None,
     max_elements: int = 5_000_000,
     progress: Callable[[str, float], None] | None = None,
@@ -86,6 +92,10 @@ def quad_mesh(
     fill : {"evenodd", "union"}
         Which faces of the curves are meshed (ignored when ``domain`` is already validated):
         even-odd nesting (holes), or every bounded face as its own region.
+    quality : {"paper", "tilt"}
+        ``"paper"``: the paper's algorithm. ``"tilt"``: also tilt the sides that a curve crosses
+        at less than 45° and place each polygon's centre where its quads' worst angle is best
+        (ALGORITHM_NOTES.md E); better angles, about a third more time (docs/angle-bound.md).
     min_size : float, optional
         Smallest cell size refinement may reach (default s / 64). Refinement halves the cell
         size of the whole boundary band (constraint C1), and stops early at ``max_elements``.
@@ -99,6 +109,8 @@ def quad_mesh(
     t_validate = time.perf_counter() - t_start
     size = dom.extent / 40.0 if size is None else size
     _check_options(dom, size, repel, delta, grading, sharp_angle, min_size, max_elements)
+    if quality not in ("paper", "tilt"):
+        raise InvalidOptionError(f'quality must be "paper" or "tilt", got {quality!r}')
     min_size = size / 64.0 if min_size is None else min_size
     estimate = _estimate_elements(dom, size)
     if estimate > max_elements:
@@ -125,6 +137,7 @@ def quad_mesh(
             repel,
             delta,
             grading,
+            quality,
             progress,
         )
         if isinstance(result, QuadMesh):
@@ -192,10 +205,15 @@ def estimate_elements(domain: Domain | ValidDomain, size: float | None = None) -
 
 
 def _estimate_elements(dom: ValidDomain, size: float) -> float:
-    """A generous estimate of the quad count: the boundary band plus the graded interior."""
-    band = 12.0 * dom.perimeter / size
-    interior = dom.area / (size * size)
-    return band + min(interior, 4.0 * band * max(1.0, math.log2(max(interior, 2.0))))
+    """A generous estimate of the quad count, from the curves' length and the enclosed area.
+
+    Measured on the samples, a mesh has 9–14 quads per boundary cell (length / size), slowly
+    growing with the graded interior (log of area / (length × size)); this takes 16 and a
+    generous log term, so it overestimates by about 1.5–2.5×.
+    """
+    per_length = dom.perimeter / size
+    depth = math.log2(1.0 + dom.area / max(dom.perimeter * size, 1e-300))
+    return 16.0 * per_length * (1.0 + 0.1 * depth)
 
 
 @dataclass(frozen=True)
@@ -341,9 +359,21 @@ def _region_locator(dom: ValidDomain):
 
     def region_of(xy: np.ndarray) -> np.ndarray:
         out = np.full(len(xy), -1, np.int64)
-        if len(xy):
-            pi, ri = tree.query(shapely.points(xy), predicate="within")
-            out[pi] = ri
+        if len(xy) == 0:
+            return out
+        # Bounding boxes first (the tree), then the exact test on each region's prepared
+        # polygon: a "within" predicate in the tree query would not use the preparation, and a
+        # lake of 33k vertices then costs seconds.
+        pi, ri = tree.query(shapely.points(xy))
+        order = np.argsort(ri, kind="stable")
+        pi, ri = pi[order], ri[order]
+        bounds = np.flatnonzero(np.diff(np.concatenate([[-1], ri, [len(regions)]])))
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if a == b:
+                continue
+            pts = pi[a:b]
+            inside = shapely.contains_xy(regions[ri[a]], xy[pts, 0], xy[pts, 1])
+            out[pts[inside]] = ri[a]
         return out
 
     return region_of
@@ -381,7 +411,7 @@ class _Timer:
             raise Cancelled(f"meshing was cancelled during the {name} stage")
 
 
-def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, progress):
+def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, quality, progress):
     """One attempt at boundary cell size ``s``: a QuadMesh, or the conflict positions."""
     timer = _Timer(progress)
     grid = quadtree.grid_for(dom.bounds, s)
@@ -439,6 +469,20 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, pr
         )
     if polys.conflicts:
         return polys.conflicts
+    if quality == "tilt":
+        tilted = tilt_moves(polys.crossings, grid, moved, TILT_TARGET, TILT_MAX_MOVE)
+        mx, my = unpack(tilted.keys)
+        around = np.column_stack(
+            [
+                np.concatenate([mx - a for a in (0, 1) for _ in (0, 1)]),
+                np.concatenate([my - b for _ in (0, 1) for b in (0, 1)]),
+            ]
+        )
+        cut_cells = np.unique(np.concatenate([cells, around]), axis=0)
+        again = cut(grid, cut_cells, tilted.keys, tilted.xy, curves, kept, tree, region_of)
+        if not again.conflicts:  # where tilting makes the cut fail, keep the plain one
+            polys, moved = again, tilted
+        timer.lap("tilt", 0.45)
 
     dx_, dy_ = unpack(polys.d_cells)
     nb = np.concatenate(
@@ -452,7 +496,9 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, pr
 
     extra = polys.node_keys[polys.node_keys >= NONGRID]
     key_base = int(extra.max() - NONGRID) + 1 if len(extra) else 0
-    sub_quads, sub_face, centre_keys, centre_xy = subdivide(polys, key_base)
+    sub_quads, sub_face, centre_keys, centre_xy = subdivide(
+        polys, key_base, optimise=quality == "tilt"
+    )
     timer.lap("subdivide", 0.7)
 
     def region_of_lattice(xy):

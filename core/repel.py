@@ -317,3 +317,87 @@ def _in_convex(p, quad) -> bool:
         if (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) < 0:
             return False
     return True
+
+
+def tilt_moves(crossings: dict, grid, moved: Repelled, target_deg: float, max_move: float):
+    """Corner moves that make every shallow crossing of a side meet the curve at ``target``.
+
+    ALGORITHM_NOTES.md E: a curve crossing a side at an angle φ below the target is
+    *misaligned*; both end corners of that side move further from the curve along their grid
+    line (vertically for a horizontal side) by the same amount Δ, so that the crossing angle
+    reaches the target. With the curve's slope ψ relative to the side's axis and the corners'
+    gaps g_A, g_B measured along that axis, a 45° target is met once
+    g_A + g_B = s (1 + ψ²) / (1 + ψ). A corner asked to move both ways keeps its place; no corner
+    moves more than ``max_move`` × s from its lattice point. Vectorised over the crossings. Returns the updated :class:`Repelled`.
+    """
+    from .quadtree import pack
+
+    A, B, X, T = crossings["A"], crossings["B"], crossings["X"], crossings["tangent"]
+    la, lb = crossings["a"], crossings["b"]
+    if len(A) == 0:
+        return moved
+    horizontal = la[:, 1] == lb[:, 1]
+    axis = np.where(horizontal, 1, 0)  # the coordinate the corners move in
+    other = 1 - axis
+    e = B - A
+    cosang = np.abs(np.einsum("ij,ij->i", e, T)) / (
+        np.linalg.norm(e, axis=1) * np.linalg.norm(T, axis=1)
+    )
+    phi = np.degrees(np.arccos(np.clip(cosang, 0.0, 1.0)))
+    bad = np.flatnonzero(phi < target_deg - 1e-9)
+    if len(bad) == 0:
+        return moved
+    idx = np.arange(len(A))[bad]
+    ax, ot = axis[idx], other[idx]
+    t_ax = T[idx, ax]
+    t_ot = T[idx, ot]
+    slope = t_ax / np.where(t_ot != 0, t_ot, 1e-300)  # curve slope relative to the side's axis
+    xa, xo = X[idx, ax], X[idx, ot]
+    ga = A[idx, ax] - (xa + slope * (A[idx, ot] - xo))
+    gb = B[idx, ax] - (xa + slope * (B[idx, ot] - xo))
+    span = np.abs(B[idx, ot] - A[idx, ot])
+    k = np.tan(np.radians(target_deg))
+    # The angle between the curve (slope ψ) and the side (slope ψ − G/span, G = g_A + g_B)
+    # reaches the target when (G/span) / (1 + ψ (ψ − G/span)) = k = tan(target), that is
+    # G = span k (1 + ψ²) / (1 + k ψ); |ψ| is used, the conservative side.
+    psi = np.abs(slope)
+    need = span * k * (1 + psi**2) / (1 + k * psi)
+    delta = np.maximum(0.0, (need - (np.abs(ga) + np.abs(gb))) / 2.0)
+    req_a = np.sign(ga) * delta
+    req_b = np.sign(gb) * delta
+    keys = np.concatenate([pack(la[idx, 0], la[idx, 1]), pack(lb[idx, 0], lb[idx, 1])])
+    axes = np.concatenate([ax, ax])
+    req = np.concatenate([req_a, req_b])
+    # One request per (corner, axis): the largest push each way; pushed both ways, it stays.
+    group, first = np.unique(keys * 2 + axes, return_inverse=True)[0:2]
+    del first
+    gid = np.searchsorted(group, keys * 2 + axes)
+    pos_push = np.zeros(len(group))
+    neg_push = np.zeros(len(group))
+    np.maximum.at(pos_push, gid, np.maximum(req, 0.0))
+    np.minimum.at(neg_push, gid, np.minimum(req, 0.0))
+    push = np.where((pos_push > 0) & (neg_push < 0), 0.0, pos_push + neg_push)
+    gkey, gaxis = group // 2, group % 2
+    # Current positions of the corners involved (moved or on the lattice).
+    order = np.argsort(moved.keys)
+    mkeys, mxy = moved.keys[order], moved.xy[order]
+    ux = np.unique(gkey)
+    ix, iy = ux // (np.int64(1) << 32), ux % (np.int64(1) << 32)
+    base = grid.xy(ix, iy)
+    cur = base.copy()
+    at = np.minimum(np.searchsorted(mkeys, ux), max(len(mkeys) - 1, 0))
+    if len(mkeys):
+        hit = mkeys[at] == ux
+        cur[hit] = mxy[at[hit]]
+    row = np.searchsorted(ux, gkey)
+    new = cur.copy()
+    np.add.at(new, (row, gaxis), push)
+    s = grid.size
+    new = base + np.clip(new - base, -max_move * s, max_move * s)
+    # Merge into the moved corners.
+    keys_all = np.concatenate([mkeys, ux])
+    xy_all = np.concatenate([mxy, new])
+    last = np.unique(keys_all[::-1], return_index=True)[1]
+    keep = len(keys_all) - 1 - last  # the tilted position wins over the repelled one
+    keys_out, xy_out = keys_all[keep], xy_all[keep]
+    return Repelled(keys=keys_out, xy=xy_out, conflicts=moved.conflicts)

@@ -26,7 +26,7 @@ from .cut import NONGRID, Polygons
 
 
 def subdivide(
-    poly: Polygons, key_base: int
+    poly: Polygons, key_base: int, optimise: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Quads of every polygon.
 
@@ -50,6 +50,65 @@ def subdivide(
         )
         / cnt[:, None]
     )
+    if optimise:
+        head_xy = poly.node_xy[order][np.searchsorted(keys_sorted, poly.head)]
+        mid_xy = poly.node_xy[order][np.searchsorted(keys_sorted, poly.mid)]
+        centre = _best_centres(centre, poly.face, poly.n_faces, head_xy, mid_xy[poly.nxt], mid_xy)
     centre_key = NONGRID + np.int64(key_base) + np.arange(poly.n_faces, dtype=np.int64)
     quads = np.column_stack([poly.head, poly.mid[poly.nxt], centre_key[poly.face], poly.mid])
     return quads, poly.face, centre_key, centre
+
+
+def _quad_score(v, m1, c, m0) -> np.ndarray:
+    """Angle score and edge ratio of quads ``[v, m1, c, m0]`` (all ``(k, 2)``).
+
+    The score is the worst ``min(θ, 180° − θ)`` over the corners: positive only for strictly
+    convex quads, 45 for a quad within [45°, 135°]. The ratio is shortest / longest edge.
+    """
+    pts = np.stack([v, m1, c, m0], axis=1)
+    prev = np.roll(pts, 1, axis=1) - pts
+    nxt = np.roll(pts, -1, axis=1) - pts
+    cross = nxt[..., 0] * prev[..., 1] - nxt[..., 1] * prev[..., 0]
+    dot = np.einsum("kjd,kjd->kj", nxt, prev)
+    ang = np.degrees(np.arctan2(cross, dot))
+    ang = np.where(ang < 0, ang + 360.0, ang)
+    length = np.linalg.norm(nxt, axis=2)
+    ratio = length.min(axis=1) / np.maximum(length.max(axis=1), 1e-300)
+    return np.minimum(ang, 180.0 - ang).min(axis=1), ratio
+
+
+def _best_centres(base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2))):
+    """Per polygon, the centre near ``base`` that maximises its quads' worst score.
+
+    Candidates are grids of offsets around the current best, scaled by the polygon's size
+    (the mean distance from ``base`` to its vertices); every polygon is scored at once for each
+    candidate offset, so the loop runs over the few offsets only.
+    """
+    size = np.zeros(n_faces)
+    np.add.at(size, face, np.linalg.norm(v - base[face], axis=1))
+    size /= np.maximum(np.bincount(face, minlength=n_faces), 1)
+    best = base.copy()
+    best_score = np.full(n_faces, np.inf)
+    base_ratio = np.full(n_faces, np.inf)
+    score0, ratio0 = _quad_score(v, m1, best[face], m0)
+    np.minimum.at(best_score, face, score0)
+    np.minimum.at(base_ratio, face, ratio0)
+    # A centre may not buy a better angle with a sliver edge: it must keep at least half the
+    # polygon's worst edge ratio at the vertex average.
+    floor = 0.5 * base_ratio
+    for step, reach in rounds:
+        centre = best.copy()
+        for i in range(-reach, reach + 1):
+            for j in range(-reach, reach + 1):
+                if i == 0 and j == 0:
+                    continue
+                cand = centre + (step * size)[:, None] * np.array([i, j], dtype=np.float64)
+                sc, ra = _quad_score(v, m1, cand[face], m0)
+                score = np.full(n_faces, np.inf)
+                ratio = np.full(n_faces, np.inf)
+                np.minimum.at(score, face, sc)
+                np.minimum.at(ratio, face, ra)
+                better = (score > best_score + 1e-9) & (ratio >= floor)
+                best[better] = cand[better]
+                best_score[better] = score[better]
+    return best

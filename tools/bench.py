@@ -12,6 +12,9 @@ Gmsh modes (all ending in quads only):
 * ``delaunay``: Delaunay + Blossom recombination + subdivision
 * ``quasi-structured``: Gmsh's quasi-structured quad algorithm (Reberol et al. 2021)
 
+QuadMesh runs twice: ``quadmesh`` (the paper's algorithm, the default) and ``quadmesh-tilt``
+(``quality="tilt"``, ALGORITHM_NOTES.md E).
+
 Gmsh gets the domain as straight segments through points resampled along the outline at its
 element size, so both tools see the same boundary resolution.
 """
@@ -53,17 +56,18 @@ def _quality_row(vertices, quads):
     }
 
 
-def child_quadmesh(domain, size, reps):
+def child_quadmesh(domain, size, reps, quality="paper"):
     import core
 
     d = core.Domain.load(ROOT / "samples" / f"{domain}.json").validated()
     times, mesh = [], None
     for _ in range(reps):
         t = time.perf_counter()
-        mesh = core.quad_mesh(d, size=size, max_elements=50_000_000)
+        mesh = core.quad_mesh(d, size=size, quality=quality, max_elements=50_000_000)
         times.append(time.perf_counter() - t)
     row = _quality_row(mesh.vertices, mesh.quads)
     row["stages"] = {k[2:]: v for k, v in mesh.stats.items() if k.startswith("t_")}
+    row["size_used"] = mesh.size
     return times, row
 
 
@@ -135,8 +139,9 @@ def child_gmsh(domain, mode, h, reps):
 
 
 def child_main(args):
-    if args.tool == "quadmesh":
-        times, row = child_quadmesh(args.domain, args.size, args.reps)
+    if args.tool.startswith("quadmesh"):
+        quality = "tilt" if args.tool == "quadmesh-tilt" else "paper"
+        times, row = child_quadmesh(args.domain, args.size, args.reps, quality)
     else:
         times, row = child_gmsh(args.domain, args.tool, args.size, args.reps)
     row["times"] = times
@@ -169,10 +174,10 @@ def run_child(tool, domain, size, reps, timeout):
 
 def calibrate(tool, domain, target, guess, timeout):
     """Find a size giving about ``target`` elements (secant steps on log E vs log size)."""
-    size, slope = guess, -1.5 if tool == "quadmesh" else -2.0
+    size, slope = guess, -1.1 if tool.startswith("quadmesh") else -2.0
     row = run_child(tool, domain, size, 1, timeout)
     for _ in range(5):
-        if abs(row["E"] / target - 1.0) < 0.1:
+        if abs(row["E"] / target - 1.0) < 0.15:
             break
         new = size * (target / row["E"]) ** (1.0 / slope)
         new_row = run_child(tool, domain, new, 1, timeout)
@@ -180,7 +185,7 @@ def calibrate(tool, domain, target, guess, timeout):
             slope = math.log(new_row["E"] / row["E"]) / math.log(new / size)
             slope = min(-0.8, max(-2.5, slope))
         size, row = new, new_row
-    return size
+    return size, row
 
 
 def machine() -> str:
@@ -214,7 +219,13 @@ def main(argv=None) -> int:
         default=150000,
         help="largest target also run through Gmsh (its 1M runs take minutes each)",
     )
-    ap.add_argument("--timeout", type=float, default=900)
+    ap.add_argument(
+        "--qs-max",
+        type=int,
+        default=4000,
+        help="largest target run through Gmsh's quasi-structured mode",
+    )
+    ap.add_argument("--timeout", type=float, default=600)
     ap.add_argument("--out", default=str(ROOT / "docs" / "benchmarks.md"))
     args = ap.parse_args(argv)
     if args.child:
@@ -224,24 +235,39 @@ def main(argv=None) -> int:
     import core
 
     targets = [int(t) for t in args.targets.split(",")]
-    rows = []
+    rows, skipped, last = [], [], {}
     for domain in args.domains.split(","):
         d = core.Domain.load(ROOT / "samples" / f"{domain}.json").validated()
         for target in targets:
-            tools = ["quadmesh"] + (GMSH_MODES if target <= args.gmsh_max else [])
+            tools = ["quadmesh", "quadmesh-tilt"] + [
+                m
+                for m in GMSH_MODES
+                if target <= (args.qs_max if m == "quasi-structured" else args.gmsh_max)
+            ]
             measured = {}
             for tool in tools:
-                # Guesses: QuadMesh is boundary-graded, Gmsh uniform.
-                guess = (
-                    d.perimeter * 14 / target
-                    if tool == "quadmesh"
-                    else math.sqrt(d.area * 3.5 / target)
-                )
+                # Guesses: from this tool's previous target on the same domain when there is
+                # one (QuadMesh is boundary-graded, E ~ s^-1.1; Gmsh uniform, E ~ h^-2).
+                if (domain, tool) in last:
+                    s0, e0 = last[(domain, tool)]
+                    qm = tool.startswith("quadmesh")
+                    guess = s0 * (target / e0) ** (-1 / 1.1 if qm else -0.5)
+                else:
+                    guess = (
+                        d.perimeter * 14 / target
+                        if tool.startswith("quadmesh")
+                        else math.sqrt(d.area * 3.5 / target)
+                    )
                 try:
-                    size = calibrate(tool, domain, target, guess, args.timeout)
+                    size, row = calibrate(tool, domain, target, guess, args.timeout)
+                    # Time QuadMesh at the size it ends up using: a request coarser than the
+                    # curves allow is first refused, then refined (that search is not meshing).
+                    size = min(size, row.get("size_used", size))
+                    last[(domain, tool)] = (size, row["E"])
                     r = run_child(tool, domain, size, args.reps, args.timeout)
                 except (RuntimeError, subprocess.TimeoutExpired) as exc:
                     print(f"{domain} {target} {tool}: {exc}", file=sys.stderr)
+                    skipped.append(f"{domain}, {target:,}, {tool}: {exc}")
                     continue
                 r["median"] = statistics.median(r["times"])
                 r["size"] = size
@@ -253,11 +279,11 @@ def main(argv=None) -> int:
                 )
             for tool, r in measured.items():
                 rows.append((domain, target, tool, r, measured.get("quadmesh")))
-    write_report(rows, args.out, targets)
+    write_report(rows, args.out, targets, skipped, args)
     return 0
 
 
-def write_report(rows, out, targets):
+def write_report(rows, out, targets, skipped, args):
     lines = [
         "# Benchmarks: QuadMesh against Gmsh's all-quad modes",
         "",
@@ -283,20 +309,28 @@ def write_report(rows, out, targets):
         )
     lines += [
         "",
+        f"Gmsh runs up to {args.gmsh_max:,} quads; its quasi-structured mode up to "
+        f"{args.qs_max:,} (at 150k quads it ran over 5 minutes and 5.7 GB on the circle here, "
+        "so it is left out above that).",
+    ]
+    if skipped:
+        lines += ["", "Runs that did not finish:", ""] + [f"- {x}" for x in skipped]
+    lines += [
+        "",
         "## QuadMesh scaling (time against element count)",
         "",
         "| domain | elements | median time | time per 1k elements | per-stage (s) |",
         "|---|---|---|---|---|",
     ]
     for domain, _target, tool, r, _ in rows:
-        if tool != "quadmesh":
+        if not tool.startswith("quadmesh"):
             continue
         stages = ", ".join(
             f"{k} {v:.2f}" for k, v in r.get("stages", {}).items() if k not in ("total", "validate")
         )
         lines.append(
-            f"| {domain} | {r['E']:,} | {r['median']:.3f} s | "
-            f"{1000 * r['median'] / r['E']:.2f} ms | {stages} |"
+            f"| {domain} ({tool}) | {r['E']:,} | {r['median']:.3f} s | "
+            f"{1e6 * r['median'] / r['E']:.2f} ms | {stages} |"
         )
     Path(out).write_text("\n".join(lines) + "\n")
     print(f"wrote {out}")

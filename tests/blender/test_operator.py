@@ -37,7 +37,7 @@ def expected(ob, size):
     bridge = importlib.import_module(MODULE + ".bridge")
     core = vendored()
     outline = bridge.read_outline(ob, bpy.context.evaluated_depsgraph_get())
-    mesh = core.quad_mesh(outline.domain, size / outline.scale)
+    mesh = core.quad_mesh(outline.domain, size / outline.scale, quality="tilt")
     return mesh, core.quality(mesh)
 
 

@@ -103,6 +103,7 @@ def test_bad_options():
         ({"grading": 0}, "grading must be"),
         ({"sharp_angle": 200}, "sharp_angle"),
         ({"delta": 0.9}, "delta must be"),
+        ({"quality": "best"}, "quality must be"),
     ]:
         with pytest.raises(InvalidOptionError, match=msg):
             mesh([square()], **kw)

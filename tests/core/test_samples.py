@@ -60,3 +60,17 @@ def test_smooth_domains_meet_the_papers_deformed_and_cut_bounds(domains, meshes,
     at_node = np.isin(mesh.quads, nodes) & (mesh.origin == CUT)[:, None]
     assert ang[at_node].min() >= 20.0
     assert ang.max() < 180.0
+
+
+@pytest.mark.parametrize("name,i", [(n, i) for n in SMOOTH for i in range(3)])
+def test_tilt_variant_is_valid_and_improves_the_worst_angles(domains, meshes, name, i):
+    """quality="tilt" (ALGORITHM_NOTES.md E) keeps every invariant and never makes the worst
+    angles worse than the paper's variant on smooth domains."""
+    d = domains[name]
+    tilted = core.quad_mesh(d, size=d.extent * SIZES[name][i], quality="tilt")
+    assert_valid_mesh(tilted, d)
+    plain = corner_angles(meshes(name, i).corners())
+    ang = corner_angles(tilted.corners())
+    assert ang.min() >= plain.min() - 1e-9
+    assert ang.max() <= plain.max() + 1e-9
+    assert corner_angles(tilted.corners())[tilted.origin == TEMPLATE].min() >= 45.0 - 1e-9
