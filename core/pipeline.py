@@ -411,6 +411,19 @@ class _Timer:
             raise Cancelled(f"meshing was cancelled during the {name} stage")
 
 
+def _with_corner_cells(cells: np.ndarray, moved_keys: np.ndarray) -> np.ndarray:
+    """``cells`` and the four cells around every moved corner: all are deformed, so the cut
+    must see them."""
+    mx, my = unpack(moved_keys)
+    around = np.column_stack(
+        [
+            np.concatenate([mx - a for a in (0, 1) for _ in (0, 1)]),
+            np.concatenate([my - b for _ in (0, 1) for b in (0, 1)]),
+        ]
+    )
+    return np.unique(np.concatenate([cells, around]), axis=0)
+
+
 def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, quality, progress):
     """One attempt at boundary cell size ``s``: a QuadMesh, or the conflict positions."""
     timer = _Timer(progress)
@@ -449,16 +462,16 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
         timer.lap("repel", 0.2)
         if len(moved.conflicts):
             return [(CLOSE_CURVES, moved.conflicts)]
-        # Every cell around a moved corner is deformed, so the cut must see it.
-        mx, my = unpack(moved.keys)
-        around = np.column_stack(
-            [
-                np.concatenate([mx - a for a in (0, 1) for _ in (0, 1)]),
-                np.concatenate([my - b for _ in (0, 1) for b in (0, 1)]),
-            ]
+        polys = cut(
+            grid,
+            _with_corner_cells(cells, moved.keys),
+            moved.keys,
+            moved.xy,
+            curves,
+            kept,
+            tree,
+            region_of,
         )
-        cut_cells = np.unique(np.concatenate([cells, around]), axis=0)
-        polys = cut(grid, cut_cells, moved.keys, moved.xy, curves, kept, tree, region_of)
         timer.lap("cut", 0.4)
         if not polys.conflicts or len(polys.retry_segments) == 0:
             break
@@ -471,15 +484,16 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
         return polys.conflicts
     if quality == "tilt":
         tilted = tilt_moves(polys.crossings, grid, moved, TILT_TARGET, TILT_MAX_MOVE)
-        mx, my = unpack(tilted.keys)
-        around = np.column_stack(
-            [
-                np.concatenate([mx - a for a in (0, 1) for _ in (0, 1)]),
-                np.concatenate([my - b for _ in (0, 1) for b in (0, 1)]),
-            ]
+        again = cut(
+            grid,
+            _with_corner_cells(cells, tilted.keys),
+            tilted.keys,
+            tilted.xy,
+            curves,
+            kept,
+            tree,
+            region_of,
         )
-        cut_cells = np.unique(np.concatenate([cells, around]), axis=0)
-        again = cut(grid, cut_cells, tilted.keys, tilted.xy, curves, kept, tree, region_of)
         if not again.conflicts:  # where tilting makes the cut fail, keep the plain one
             polys, moved = again, tilted
         timer.lap("tilt", 0.45)
