@@ -227,7 +227,8 @@ def write_mesh(ob, outline: Outline, mesh, region_materials: bool = False):
             me.materials.append(mat)
         index = np.searchsorted(np.unique(mesh.regions), mesh.regions).astype(np.int32)
         me.polygons.foreach_set("material_index", index)
-    me.validate(clean_customdata=False)
+    # No me.validate() here: the core's mesh is valid by construction and the tests assert that
+    # validate() finds nothing to repair; on a million quads it cost over a second.
 
     new = bpy.data.objects.new(me.name, me)
     for collection in ob.users_collection:
@@ -253,6 +254,14 @@ def _mark_borders(me, mesh) -> None:
     border = count == 1
     two = np.flatnonzero(count == 2)
     border[two] = mesh.regions[face[first[two]]] != mesh.regions[face[first[two] + 1]]
-    flags = np.isin(ev[:, 0] * n + ev[:, 1], uk[border])
+    flags = _member(ev[:, 0] * n + ev[:, 1], uk[border])
     me.edges.foreach_set("use_edge_sharp", flags)
     me.edges.foreach_set("use_seam", flags)
+
+
+def _member(keys: np.ndarray, sorted_keys: np.ndarray) -> np.ndarray:
+    """``keys`` in ``sorted_keys`` (already sorted), by binary search."""
+    if len(sorted_keys) == 0:
+        return np.zeros(len(keys), bool)
+    pos = np.minimum(np.searchsorted(sorted_keys, keys), len(sorted_keys) - 1)
+    return sorted_keys[pos] == keys

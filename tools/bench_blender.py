@@ -56,11 +56,14 @@ def main() -> int:
         "",
         "## In Blender (bpy 5.0.1 wheel, headless)",
         "",
+        "The add-on's default quality is `tilt`, so the operator row is the tilt variant (about",
+        "3x the core's paper variant). Both rows are above the issue-5 targets (12 s and 1 s).",
+        "",
         "| what | quads | median of 3 |",
         "|---|---|---|",
         f"| operator end to end (read, mesh, write, report) | {counts[0]:,} | {op:.2f} s |",
         f"| mesh write alone (`bridge.write_mesh`: bulk foreach_set, attributes, sharp/seam "
-        f"flags, validate) | {mesh.n_quads:,} | {wr:.2f} s |",
+        f"flags) | {mesh.n_quads:,} | {wr:.2f} s |",
     ]
     print("\n".join(lines))
     out = ROOT / "docs" / "benchmarks.md"

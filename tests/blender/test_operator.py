@@ -74,6 +74,7 @@ def test_bezier_circle(scene):
     sharp = np.zeros(len(new.data.edges), bool)
     new.data.edges.foreach_get("use_edge_sharp", sharp)
     assert seams.sum() == sharp.sum() == len(mesh.boundary_edges)
+    assert not new.data.validate(), "Blender had to repair the written mesh"
     after = snapshot(bpy)
     del after[new.name]
     after["__meshes__"].remove(new.data.name)
@@ -194,6 +195,7 @@ def test_two_overlapping_circles_as_regions_with_materials(scene):
     index = np.empty(len(new.data.polygons), np.int32)
     new.data.polygons.foreach_get("material_index", index)
     assert np.array_equal(index, region)
+    assert not new.data.validate(), "Blender had to repair the written mesh"
     seams = np.zeros(len(new.data.edges), bool)
     new.data.edges.foreach_get("use_seam", seams)
     boundary_only, _ = expected_boundary(new)
