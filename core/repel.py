@@ -369,9 +369,8 @@ def tilt_moves(crossings: dict, grid, moved: Repelled, target_deg: float, max_mo
     axes = np.concatenate([ax, ax])
     req = np.concatenate([req_a, req_b])
     # One request per (corner, axis): the largest push each way; pushed both ways, it stays.
-    group, first = np.unique(keys * 2 + axes, return_inverse=True)[0:2]
-    del first
-    gid = np.searchsorted(group, keys * 2 + axes)
+    group, gid = np.unique(keys * 2 + axes, return_inverse=True)
+    gid = gid.ravel()
     pos_push = np.zeros(len(group))
     neg_push = np.zeros(len(group))
     np.maximum.at(pos_push, gid, np.maximum(req, 0.0))

@@ -19,19 +19,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="quadmesh-bench-"))
 
-import bpy  # noqa: E402  (after BLENDER_USER_RESOURCES)
+import bpy  # noqa: E402  (after BLENDER_USER_RESOURCES, so nothing is written to ~)
+from build_extension import install_built  # noqa: E402  (a sibling script)
 
 MODULE = "bl_ext.user_default.quadmesh"
 
 
 def main() -> int:
-    zips = sorted((ROOT / "dist").glob("quadmesh-*-linux_x64.zip"))
-    if not zips:
-        print("error: no extension zip; run `make build`", file=sys.stderr)
+    if not install_built(bpy):
         return 1
-    bpy.ops.extensions.package_install_files(
-        filepath=str(zips[-1]), repo="user_default", enable_on_install=True
-    )
     bridge = importlib.import_module(MODULE + ".bridge")
     core = importlib.import_module(MODULE + ".core")
     size = 0.00018  # a radius-2 Bézier circle at this size gives about a million quads

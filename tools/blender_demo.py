@@ -20,6 +20,7 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="quadmes
 
 import bpy  # noqa: E402  (after BLENDER_USER_RESOURCES, so nothing is written to ~)
 import numpy as np  # noqa: E402
+from build_extension import install_built  # noqa: E402  (a sibling script)
 
 
 def flower_curve():
@@ -49,13 +50,8 @@ def quads_of(ob):
 
 
 def main() -> int:
-    zips = sorted((ROOT / "dist").glob("quadmesh-*-linux_x64.zip"))
-    if not zips:
-        print("error: no extension zip; run `make build`", file=sys.stderr)
+    if not install_built(bpy):
         return 1
-    bpy.ops.extensions.package_install_files(
-        filepath=str(zips[-1]), repo="user_default", enable_on_install=True
-    )
     bpy.ops.wm.read_homefile(use_empty=True)
     bpy.ops.object.text_add(location=(-1.5, -2.5, 0.0))
     text = bpy.context.active_object

@@ -80,6 +80,21 @@ def stage() -> Path:
     return STAGE
 
 
+def install_built(bpy) -> bool:
+    """Install and enable the newest built linux-x64 zip in ``bpy``'s user folder.
+
+    For the headless tools (demo, Blender bench); False, with a message, when there is none.
+    """
+    zips = sorted(DIST.glob("quadmesh-*-linux_x64.zip"))
+    if not zips:
+        print("error: no extension zip; run `make build`", file=sys.stderr)
+        return False
+    bpy.ops.extensions.package_install_files(
+        filepath=str(zips[-1]), repo="user_default", enable_on_install=True
+    )
+    return True
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--validate", action="store_true", help="validate the staged package only")
