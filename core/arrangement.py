@@ -1,20 +1,25 @@
-"""Arrangement: the input loops noded into a planar graph of chains and faces (paper 1, 2.3).
+"""Arrangement: the input curves noded into a planar graph of chains and faces (paper 1, 2.3).
 
-The loops are noded with shapely (every crossing or touching point becomes a node), merged into
-*chains* (maximal polylines between junctions, or whole rings where a loop meets no other), and
-polygonised into the bounded *faces*. The fill rule decides which faces are meshed:
+The curves are noded with shapely (every crossing or touching point becomes a node), merged into
+*chains* (maximal polylines between junctions, or whole rings where a loop meets nothing), and
+the loops alone are polygonised into the bounded *faces*: open (hanging) curves never split a
+face. The fill rule decides which faces are meshed, from the parity of a ray's crossings with
+each loop (so self-crossing loops count like any others):
 
 * ``"evenodd"`` (default; SVG's and Blender's curve fill): a face inside an odd number of loops;
-* ``"union"``: every bounded face, each its own region — two intersecting circles give three.
+* ``"union"``: every bounded face inside some loop, each its own region — two intersecting
+  circles give three.
 
 **Region ids** are the meshed faces numbered by decreasing area (ties by the lowest, then
 leftmost, representative point), so they do not depend on input order. Each chain knows the
-region on its left and on its right (−1 for an unmeshed side); chains with no meshed side are
-dropped. Chain ends are *junctions*: points where three or more chain ends meet, which the
-mesh keeps as vertices exactly.
+region on its left and on its right (−1 for an unmeshed side). A loop chain with the same
+region on both sides is dropped; a piece of an open curve is kept when it lies in a region (its
+two sides are then that region) and dropped outside. Chain ends are *junctions*: points where
+chain ends meet (one end alone is the tip of a hanging curve), which the mesh keeps exactly.
 
 Invariant handed on: chains are simple polylines that meet only at junctions; the meshed faces
-tile the meshed area; every chain separates two different regions (or a region and the outside).
+tile the meshed area; every loop chain separates two different regions (or a region and the
+outside), every open chain lies inside one region.
 """
 
 from __future__ import annotations
@@ -23,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+
+from . import tolerances as tol
 
 
 @dataclass(frozen=True)
@@ -45,20 +52,12 @@ class Arrangement:
         return len(self.regions)
 
 
-def build(loops, fill: str, extent: float) -> Arrangement:
-    """The arrangement of validated simple ``loops`` under fill rule ``fill``."""
+def build(loops, opens, fill: str, extent: float) -> Arrangement:
+    """The arrangement of validated ``loops`` and open curves ``opens`` under ``fill``."""
     rings = [shapely.LineString(np.vstack([p, p[:1]])) for p in loops]
-    noded = shapely.node(shapely.MultiLineString(rings))
-    merged = shapely.line_merge(noded)
-    lines = list(getattr(merged, "geoms", [merged]))
-    faces = list(shapely.get_parts(shapely.polygonize(list(getattr(noded, "geoms", [noded])))))
-
-    polys = [shapely.Polygon(p) for p in loops]
-    ptree = shapely.STRtree(polys)
-    probes = shapely.point_on_surface(np.asarray(faces, dtype=object))
-    fi, li = ptree.query(probes, predicate="within")
-    depth = np.bincount(fi, minlength=len(faces))
-    meshed = depth % 2 == 1 if fill == "evenodd" else depth >= 1
+    loop_noded = shapely.node(shapely.MultiLineString(rings))
+    faces = list(shapely.get_parts(shapely.polygonize(list(shapely.get_parts(loop_noded)))))
+    meshed = _meshed_faces(faces, loops, fill)
     keep = [k for k in range(len(faces)) if meshed[k]]
     keys = []
     for k in keep:
@@ -69,17 +68,35 @@ def build(loops, fill: str, extent: float) -> Arrangement:
     region_of_face = np.full(len(faces), -1)
     region_of_face[order] = np.arange(len(order))
 
+    if opens:
+        lines = rings + [shapely.LineString(p) for p in opens]
+        noded = shapely.node(shapely.MultiLineString(lines))
+    else:
+        noded = loop_noded
+    merged = shapely.line_merge(noded)
+    pieces = [np.asarray(g.coords) for g in shapely.get_parts(merged)]
+    ends = np.array([[*c[0], *c[-1]] for c in pieces]).reshape(-1, 2)
+    _, end_id, end_count = np.unique(ends, axis=0, return_inverse=True, return_counts=True)
+    end_id = end_id.ravel()
+
     ftree = shapely.STRtree(faces) if faces else None
+    eps = tol.DUPLICATE_POINT * extent
     chains, closed, left, right = [], [], [], []
-    for line in lines:
-        c = np.asarray(line.coords)
+    for k, c in enumerate(pieces):
         ring = len(c) > 3 and np.array_equal(c[0], c[-1])
-        pts = c[:-1] if ring else c
-        side_l, side_r = _sides(c, ftree, region_of_face, extent)
-        if side_l == side_r:
+        # A ring whose closing point other pieces also end at passes through a junction: it is
+        # an open chain from that junction back to it (the lobes of a figure-eight, squares
+        # touching at a corner).
+        through_junction = ring and end_count[end_id[2 * k]] > 2
+        side_l, side_r, mid = _sides(c, ftree, region_of_face, extent)
+        on_loop = not opens or bool(shapely.dwithin(loop_noded, shapely.Point(*mid), eps))
+        if on_loop and side_l == side_r:
             continue  # both sides unmeshed (or the same region): nothing to carry
-        chains.append(pts)
-        closed.append(ring)
+        if not on_loop and side_l < 0 and side_r < 0:
+            continue  # a hanging curve's piece outside every region
+        closed_chain = ring and not through_junction
+        chains.append(c[:-1] if closed_chain else c)
+        closed.append(closed_chain)
         left.append(side_l)
         right.append(side_r)
     return Arrangement(
@@ -91,8 +108,40 @@ def build(loops, fill: str, extent: float) -> Arrangement:
     )
 
 
-def _sides(c: np.ndarray, ftree, region_of_face, extent: float) -> tuple[int, int]:
-    """Regions just left and right of the longest segment of polyline ``c``."""
+def _meshed_faces(faces, loops, fill: str) -> np.ndarray:
+    """``(f,) bool``: the faces the fill rule meshes.
+
+    A face is inside a loop when a ray from a point inside the face crosses that loop an odd
+    number of times (half-open in y, so a ray through a vertex counts once). Rays and loop
+    segments are paired through an STRtree, then tested exactly, all vectorised.
+    """
+    if not faces:
+        return np.zeros(0, bool)
+    probes = shapely.get_coordinates(shapely.point_on_surface(np.asarray(faces, dtype=object)))
+    a = np.concatenate(loops)
+    b = np.concatenate([np.roll(p, -1, axis=0) for p in loops])
+    owner = np.concatenate([np.full(len(p), k) for k, p in enumerate(loops)])
+    far = float(max(a[:, 0].max(), probes[:, 0].max())) + 1.0
+    rays = shapely.linestrings(
+        np.stack([probes, np.column_stack([np.full(len(probes), far), probes[:, 1]])], axis=1)
+    )
+    tree = shapely.STRtree(shapely.linestrings(np.stack([a, b], axis=1)))
+    fi, sj = tree.query(rays, predicate="intersects")
+    y, x = probes[fi, 1], probes[fi, 0]
+    ya, yb = a[sj, 1], b[sj, 1]
+    straddles = (ya > y) != (yb > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = a[sj, 0] + (y - ya) * (b[sj, 0] - a[sj, 0]) / (yb - ya)
+    hit = straddles & (xc > x)
+    pair = fi[hit] * len(loops) + owner[sj[hit]]
+    per_loop, counts = np.unique(pair, return_counts=True)
+    odd = per_loop[counts % 2 == 1]
+    inside_count = np.bincount(odd // len(loops), minlength=len(faces))
+    return inside_count % 2 == 1 if fill == "evenodd" else inside_count >= 1
+
+
+def _sides(c: np.ndarray, ftree, region_of_face, extent: float) -> tuple[int, int, np.ndarray]:
+    """Regions just left and right of the longest segment of polyline ``c``, and its middle."""
     seg = np.diff(c, axis=0)
     k = int(np.argmax(np.einsum("ij,ij->i", seg, seg)))
     mid = c[k] + 0.5 * seg[k]
@@ -104,4 +153,4 @@ def _sides(c: np.ndarray, ftree, region_of_face, extent: float) -> tuple[int, in
         p = shapely.Point(*(mid + sign * eps * normal))
         hit = ftree.query(p, predicate="within") if ftree is not None else []
         out.append(int(region_of_face[hit[0]]) if len(hit) else -1)
-    return out[0], out[1]
+    return out[0], out[1], mid

@@ -43,6 +43,8 @@ from .quadtree import Grid, pack, unpack
 #: vertices, midpoints of partial sides and chords, polygon centres).
 NONGRID = np.int64(1) << 62
 
+SPLIT_MODE = "min4"
+
 #: Region label of a half-edge that does not know the region on its left (a cell side).
 UNKNOWN = -2
 
@@ -136,13 +138,15 @@ def cut(
     feature: np.ndarray,
     tree: shapely.STRtree,
     region_of,
+    points: np.ndarray | None = None,
 ) -> Polygons:
     """Cut the level-0 ``cells (k, 2)`` near the curves; see the module docstring.
 
     ``moved_keys``/``moved_xy`` are the repelled lattice corners (packed lattice keys in finest
     units); ``curves`` the chains as flat arrays (``pipeline._Curves``: segments in curve order,
     vertex parameters, left/right regions); ``feature (V,) bool`` the vertices kept exactly;
-    ``region_of(xy)`` the region holding each point (−1 outside).
+    ``region_of(xy)`` the region holding each point (−1 outside); ``points (p, 2)`` the
+    isolated points, which with the free ends of hanging curves are split as in Fig. 6.
     """
     starts, ends, loop_id, closed = curves.starts, curves.ends, curves.chain, curves.closed
     s = grid.size
@@ -197,6 +201,7 @@ def cut(
         entered=np.concatenate([entered, np.zeros((n_feat, 2), np.int64)]),
         exited=np.concatenate([exited, np.zeros((n_feat, 2), np.int64)]),
         group=np.concatenate([np.full(n_cross, -1), curves.junction[fidx]]),
+        vertex=np.concatenate([np.full(n_cross, -1), fidx]),
     )
     nodes = nodes.take(np.lexsort((nodes.param, nodes.loop)))
 
@@ -237,6 +242,7 @@ def cut(
         nodes = nodes.take((counts[nodes.loop] > 0) | ~closed[nodes.loop])
         crossings_per_loop = counts
 
+    nodes = _snap_features_to_sides(nodes, closed, a_xy, b_xy, s)
     node_param, node_loop, node_is_cross, node_xy = (
         nodes.param,
         nodes.loop,
@@ -244,6 +250,7 @@ def cut(
         nodes.xy,
     )
     node_side, node_t = nodes.side, nodes.t
+    node_kept = nodes.vertex >= 0
     n_nodes = len(node_param)
     nxt = _next_in_chain(node_loop, closed)
     node_cell = _cells_after(nodes, closed, lambda xy: _locate(grid, xy, corner_xy))
@@ -316,7 +323,7 @@ def cut(
         )
         # A chord from a sharp vertex may come as close to a corner as the corner may come to
         # the curve there (repelling relaxes clearance inside acute corners).
-        at_feature = ~node_is_cross[ch_a] | ~node_is_cross[ch_b]
+        at_feature = node_kept[ch_a] | node_kept[ch_b]
         limit = np.where(at_feature, tol.MIN_CORNER_CLEARANCE_AT_FEATURE, tol.MIN_CORNER_CHORD)
         close = dist.reshape(-1, 4).min(axis=1) < limit * s * (1.0 - 1e-9)
         if close.any():
@@ -325,22 +332,63 @@ def cut(
 
     # Sharp vertices keep clear of their cell's sides (several may share a cell now that the
     # polygons around them are made convex by diagonals, below).
-    for v in np.flatnonzero(~node_is_cross):
-        c = node_cell[v : v + 1]
-        quad = [corner_xy(c + o)[0] for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
-        dside = min(_point_line_distance(node_xy[v], quad[k], quad[(k + 1) % 4]) for k in range(4))
+    pts = np.zeros((0, 2)) if points is None else np.asarray(points, np.float64).reshape(-1, 2)
+    pt_cell = _locate(grid, pts, corner_xy) if len(pts) else np.zeros((0, 2), np.int64)
+    if np.any(pt_cell[:, 0] == np.iinfo(np.int64).min):
+        conflicts.append((NUMERIC, pts[pt_cell[:, 0] == np.iinfo(np.int64).min]))
+        return _failed(conflicts, retry)
+    kept_nodes = np.flatnonzero(node_kept)
+    inside = kept_nodes[~node_is_cross[kept_nodes]]  # the others are on a side (snapped)
+    for xy, c in zip(
+        np.concatenate([node_xy[inside], pts]),
+        np.concatenate([node_cell[inside], pt_cell]),
+    ):
+        quad = [corner_xy(c[None, :] + o)[0] for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
+        dside = min(_point_line_distance(xy, quad[k], quad[(k + 1) % 4]) for k in range(4))
         if dside < tol.MIN_FEATURE_CLEARANCE * s:
-            conflicts.append((CROWDED_FEATURE, node_xy[v][None, :]))
+            conflicts.append((CROWDED_FEATURE, xy[None, :]))
 
     if conflicts:
         return _failed(conflicts, retry)
+
+    # ---- Fig. 6: the cell of an isolated point or a hanging curve's free end -------------
+    n_pts = len(pts)
+    pt_key = NONGRID + n_nodes + np.arange(n_pts, dtype=np.int64)
+    node_vertex = nodes.vertex
+    star_nodes = np.unique(inside[node_key[inside] == node_key[inside]])
+    _, first_of_key = np.unique(node_key[star_nodes], return_index=True)
+    star_nodes = star_nodes[first_of_key]  # one node per kept vertex (a junction has several)
+    star_is_tip = curves.tip[node_vertex[star_nodes]]
+    spokes = _spokes(
+        star_xy=np.concatenate([node_xy[star_nodes], pts]),
+        star_key=np.concatenate([node_key[star_nodes], pt_key]),
+        star_cell=np.concatenate([node_cell[star_nodes], pt_cell]),
+        strict=np.concatenate([star_is_tip, np.ones(n_pts, bool)]),
+        ch=(
+            ch_a,
+            ch_b,
+            ch_cell_key,
+            pa,
+            pb,
+            node_key[ch_a],
+            node_key[ch_b],
+            curves.left[ch_chain],
+            curves.right[ch_chain],
+        ),
+        crossed=(node_side[node_is_cross], node_t[node_is_cross], node_xy[node_is_cross]),
+        sides=(side_key, a_xy, b_xy, side_left, side_right),
+        key_base=n_nodes + n_pts,
+    )
+    if isinstance(spokes, list):
+        return _failed(spokes)
+    n_fixed = n_nodes + n_pts + len(spokes.key)
 
     # ---- 3. planar graph of D-cell sides, chords and diagonals --------------------------
     d_from_moved = np.zeros(0, np.int64)
     if len(moved_keys):
         mx, my = unpack(moved_keys)
         d_from_moved = np.concatenate([pack(mx - dx, my - dy) for dx in (0, 1) for dy in (0, 1)])
-    d_cells = np.unique(np.concatenate([ch_cell_key, d_from_moved]))
+    d_cells = np.unique(np.concatenate([ch_cell_key, d_from_moved, spokes.cells]))
     assert np.isin(d_cells, pack(cells[:, 0], cells[:, 1])).all(), "a deformed cell was not cut"
 
     left_key = pack(side_left[:, 0], side_left[:, 1])
@@ -351,13 +399,15 @@ def cut(
     a_key = grid_key(2 * side_a[:, 0], 2 * side_a[:, 1])
     b_key = grid_key(2 * side_b[:, 0], 2 * side_b[:, 1])
 
-    # Crossings on D sides, sorted along each side.
+    # Crossings (and the side ends of spokes) on D sides, sorted along each side.
     cross_nodes = np.flatnonzero(node_is_cross)
-    cs = node_side[cross_nodes]
-    on_d = side_is_d[cs]
-    cross_nodes, cs = cross_nodes[on_d], cs[on_d]
-    o = np.lexsort((node_t[cross_nodes], cs))
-    cross_nodes, cs = cross_nodes[o], cs[o]
+    on_d = side_is_d[node_side[cross_nodes]]
+    cross_nodes = cross_nodes[on_d]
+    cs = np.concatenate([node_side[cross_nodes], spokes.side])
+    ct = np.concatenate([node_t[cross_nodes], spokes.t])
+    ckey = np.concatenate([node_key[cross_nodes], spokes.key])
+    o = np.lexsort((ct, cs))
+    cs, ckey = cs[o], ckey[o]
     first_on_side = np.ones(len(cs), bool)
     first_on_side[1:] = cs[1:] != cs[:-1]
     last_on_side = np.ones(len(cs), bool)
@@ -372,15 +422,15 @@ def cut(
         [
             a_key[whole],
             a_key[cs[first_on_side]],
-            node_key[cross_nodes[inner]],
-            node_key[cross_nodes[last_on_side]],
+            ckey[inner],
+            ckey[last_on_side],
         ]
     )
     e_head = np.concatenate(
         [
             b_key[whole],
-            node_key[cross_nodes[first_on_side]],
-            node_key[cross_nodes[inner + 1]],
+            ckey[first_on_side],
+            ckey[inner + 1],
             b_key[cs[last_on_side]],
         ]
     )
@@ -390,9 +440,9 @@ def cut(
     # templates of an uncut neighbour); partial sides, chords and diagonals get new keys.
     n_whole = len(whole)
     mid_key_side = np.concatenate(
-        [side_key[whole], NONGRID + n_nodes + np.arange(n_side_edges - n_whole, dtype=np.int64)]
+        [side_key[whole], NONGRID + n_fixed + np.arange(n_side_edges - n_whole, dtype=np.int64)]
     )
-    next_free = n_nodes + (n_side_edges - n_whole)
+    next_free = n_fixed + (n_side_edges - n_whole)
 
     lk = np.where(np.isin(left_key, d_cells), left_key, -1)
     rk = np.where(np.isin(right_key, d_cells), right_key, -1)
@@ -401,15 +451,17 @@ def cut(
     ch_mid_key = NONGRID + next_free + np.arange(n_ch, dtype=np.int64)
     next_free += n_ch
     # Node positions for every key.
-    uk, ui = np.unique(np.concatenate([a_key, b_key, node_key]), return_index=True)
-    uxy = np.concatenate([a_xy, b_xy, node_xy])[ui]
+    uk, ui = np.unique(
+        np.concatenate([a_key, b_key, node_key, pt_key, spokes.key]), return_index=True
+    )
+    uxy = np.concatenate([a_xy, b_xy, node_xy, pts, spokes.xy])[ui]
 
     def pos(keys):
         return uxy[np.searchsorted(uk, keys)]
 
-    sharp_keys = node_key[~node_is_cross]
+    sharp_keys = np.concatenate([node_key[node_kept], pt_key])
     ch_left, ch_right = curves.left[ch_chain], curves.right[ch_chain]
-    diag = (np.zeros(0, np.int64),) * 4
+    diag = spokes.edges
     for attempt in range(2):
         n_diag = len(diag[0])
         diag_mid_key = NONGRID + next_free + np.arange(n_diag, dtype=np.int64)
@@ -483,11 +535,12 @@ def cut(
             break
         if attempt == 1:
             return _failed([(CROWDED_FEATURE, head_xy[split])])
-        diag = _convex_diagonals(
+        more = _convex_diagonals(
             np.unique(face[split]), face, nxt_h, h_head, head_xy, h_left, face_region, sharp_keys
         )
-        if len(diag[0]) == 0:
+        if len(more[0]) == 0:
             return _failed([(CROWDED_FEATURE, head_xy[split])])
+        diag = tuple(np.concatenate([a, b]) for a, b in zip(spokes.edges, more))
 
     kept = np.flatnonzero(keep)
     new_index = np.full(n_half, -1, np.int64)
@@ -549,7 +602,7 @@ class _Nodes:
     ``param`` is the curve parameter (segment index + fraction), ``side`` the crossed side (-1
     for a kept vertex), ``t`` the position along it, ``entered``/``exited`` the ``(n, 2)``
     cells the curve enters and leaves there, ``group`` the junction a chain end belongs to
-    (−1 otherwise).
+    (−1 otherwise), ``vertex`` the curve vertex a kept vertex is (−1 for a crossing).
     """
 
     param: np.ndarray
@@ -561,10 +614,291 @@ class _Nodes:
     entered: np.ndarray
     exited: np.ndarray
     group: np.ndarray
+    vertex: np.ndarray
 
     def take(self, index) -> _Nodes:
         """The same selection (a mask or an order) of every array."""
         return _Nodes(*(getattr(self, f.name)[index] for f in fields(self)))
+
+
+def _snap_features_to_sides(nodes: _Nodes, closed, a_xy, b_xy, s: float) -> _Nodes:
+    """Let a kept vertex next to a cell side take the place of the curve's crossing there.
+
+    A sharp vertex within ``FEATURE_SNAP`` × s of a side that its curve crosses just before or
+    after it would leave a sliver between the side and the short chord to the crossing. The
+    vertex becomes that side's crossing instead: the side bends through it (A → vertex → B),
+    the cell it is not in bulges convexly, and the other one gets a reflex corner that the
+    convex split below resolves. Only a side with no other crossing, a vertex projecting onto
+    it (``FEATURE_SNAP_MARGIN`` from its ends), and a vertex that is not a junction or a hanging curve's end qualify.
+    """
+    n = len(nodes.loop)
+    if n == 0:
+        return nodes
+    nxt = _next_in_chain(nodes.loop, closed)
+    prv = np.arange(n)
+    has_next = nxt != np.arange(n)
+    prv[nxt[has_next]] = np.flatnonzero(has_next)
+    kept = np.flatnonzero((nodes.vertex >= 0) & (nodes.group < 0) & ~nodes.is_cross)
+    if len(kept) == 0:
+        return nodes
+    per_side = np.bincount(nodes.side[nodes.is_cross], minlength=len(a_xy))
+    best_x = np.full(len(kept), -1)
+    best_d = np.full(len(kept), np.inf)
+    best_t = np.zeros(len(kept))
+    F = nodes.xy[kept]
+    for cand in (prv[kept], nxt[kept]):
+        ok = nodes.is_cross[cand] & (cand != kept)
+        g = np.where(ok, nodes.side[cand], 0)
+        A, B = a_xy[g], b_xy[g]
+        e = B - A
+        length = np.linalg.norm(e, axis=1)
+        dist = np.abs(cross2(e, F - A)) / length
+        t = np.einsum("ij,ij->i", F - A, e) / length**2
+        ok &= (per_side[g] == 1) & (dist < tol.FEATURE_SNAP * s) & (dist < best_d)
+        ok &= (t > tol.FEATURE_SNAP_MARGIN) & (t < 1.0 - tol.FEATURE_SNAP_MARGIN)
+        best_x = np.where(ok, cand, best_x)
+        best_d = np.where(ok, dist, best_d)
+        best_t = np.where(ok, t, best_t)
+    use = best_x >= 0
+    f, x = kept[use], best_x[use]
+    # A crossing wanted by two vertices (one before it, one after) goes to the nearer.
+    order = np.argsort(best_d[use], kind="stable")
+    _, first = np.unique(x[order], return_index=True)
+    pick = order[first]
+    f, x, t = f[pick], x[pick], best_t[use][pick]
+    is_cross = nodes.is_cross.copy()
+    side, tt = nodes.side.copy(), nodes.t.copy()
+    entered, exited = nodes.entered.copy(), nodes.exited.copy()
+    is_cross[f] = True
+    side[f] = nodes.side[x]
+    tt[f] = t
+    entered[f] = nodes.entered[x]
+    exited[f] = nodes.exited[x]
+    keep = np.ones(n, bool)
+    keep[x] = False
+    snapped = _Nodes(
+        nodes.param,
+        nodes.loop,
+        is_cross,
+        nodes.xy,
+        side,
+        tt,
+        entered,
+        exited,
+        nodes.group,
+        nodes.vertex,
+    )
+    return snapped.take(keep)
+
+
+@dataclass(frozen=True)
+class _Spokes:
+    """The Fig. 6 split of the cells holding a *star* (an isolated point or a hanging curve's
+    free end): one spoke from the star to each side of its cell that no chord from it reaches.
+
+    ``key``, ``xy``, ``side``, ``t`` (``(k,)``, ``(k, 2)``, ``(k,)``, ``(k,)``): the spokes' ends
+    on the cell sides (node key, position pulled towards the star, side index, position along
+    the side); ``edges`` the spokes as diagonals ``(tail keys, head keys, cell keys, regions)``;
+    ``cells`` the star cells and the cells across each spoked side, all subdivided.
+    """
+
+    key: np.ndarray
+    xy: np.ndarray
+    side: np.ndarray
+    t: np.ndarray
+    edges: tuple
+    cells: np.ndarray
+
+
+def _spokes(
+    star_xy,
+    star_key,
+    star_cell,
+    strict,
+    ch,
+    crossed,
+    sides,
+    key_base,
+):
+    """Split the cell of each kept vertex and isolated point around it (paper 2.3.1, Fig. 6).
+
+    A *star* is a kept vertex inside its cell (a sharp corner, a junction, a hanging curve's
+    free end) or an isolated point. From it, a *spoke* runs to each side of its cell whose
+    direction lies inside a meshed wedge between the star's chords, at least
+    ``SPOKE_MIN_ANGLE`` from both of them: an isolated point gets four, a free end three or
+    so, a wide corner of the curve one or two, an acute one none. The spoke's end is the
+    star's projection on the side (kept in its middle part), pulled towards the star by
+    ``SPOKE_BULGE`` × the side (at most ``SPOKE_PULL`` of the distance): the cell across has a
+    convex bulge there instead of a flat 180° corner, and is subdivided too.
+
+    A spoke that would cross a chord, or end within ``SPOKE_CROSSING_GAP`` of another curve's
+    crossing of its side, is not drawn (the convex split of the polygons finishes those
+    corners). A *strict* star (isolated point or
+    free end) must come out with no gap of 180° or more between its edges, and alone in its
+    cell; otherwise the conflict is returned (as a list) and the pipeline refines.
+    """
+    z = np.zeros(0, np.int64)
+    empty = _Spokes(z, np.zeros((0, 2)), z, np.zeros(0), (z, z, z, z), z)
+    if len(star_xy) == 0:
+        return empty
+    ch_a, ch_b, ch_cell_key, pa, pb, ka, kb, ch_left, ch_right = ch
+    side_key, a_xy, b_xy, side_left, side_right = sides
+    n = len(star_xy)
+    cell_key = pack(star_cell[:, 0], star_cell[:, 1])
+    uc, count = np.unique(cell_key, return_counts=True)
+    alone = count[np.searchsorted(uc, cell_key)] == 1
+    if np.any(strict & ~alone):
+        return [(CROWDED_FEATURE, star_xy[strict & ~alone])]
+
+    # The four sides of each star cell: S, E, N, W.
+    i, j = star_cell[:, 0], star_cell[:, 1]
+    four = np.stack(
+        [
+            grid_key(2 * i + 1, 2 * j),
+            grid_key(2 * i + 2, 2 * j + 1),
+            grid_key(2 * i + 1, 2 * j + 2),
+            grid_key(2 * i, 2 * j + 1),
+        ],
+        axis=1,
+    )
+    o = np.argsort(side_key)
+    side_of = o[np.searchsorted(side_key[o], four)]  # (n, 4) side indices
+    star, _ = np.nonzero(np.ones((n, 4), bool) & alone[:, None])
+    g = side_of[alone].ravel()
+    A, B = a_xy[g], b_xy[g]
+    e = B - A
+    F = star_xy[star]
+    t = np.einsum("ij,ij->i", F - A, e) / np.einsum("ij,ij->i", e, e)
+    t = np.clip(t, tol.SPOKE_SIDE_MARGIN, 1.0 - tol.SPOKE_SIDE_MARGIN)
+    M = A + t[:, None] * e
+    dist = np.linalg.norm(F - M, axis=1)
+    pull = np.minimum(tol.SPOKE_BULGE * np.linalg.norm(e, axis=1), tol.SPOKE_PULL * dist)
+    P = M + (pull / np.where(dist > 0, dist, 1.0))[:, None] * (F - M)
+    theta = np.degrees(np.arctan2(P[:, 1] - F[:, 1], P[:, 0] - F[:, 0])) % 360.0
+
+    # The star's chords: direction from the star, and the region counter-clockwise after it.
+    order = np.argsort(star_key)
+    sk = star_key[order]
+
+    def star_index(keys):
+        pos = np.minimum(np.searchsorted(sk, keys), len(sk) - 1)
+        return np.where(sk[pos] == keys, order[pos], -1)
+
+    sa, sb = star_index(ka), star_index(kb)
+    c_star = np.concatenate([sa[sa >= 0], sb[sb >= 0]])
+    c_dir = np.concatenate([pb[sa >= 0] - pa[sa >= 0], pa[sb >= 0] - pb[sb >= 0]])
+    c_region = np.concatenate([ch_left[sa >= 0], ch_right[sb >= 0]])
+    phi = np.degrees(np.arctan2(c_dir[:, 1], c_dir[:, 0])) % 360.0
+    prev_phi, next_phi, wedge_region = _wedges(star, theta, c_star, phi, c_region, n)
+    wedge = np.where(np.isnan(prev_phi), 360.0, (next_phi - prev_phi) % 360.0)
+    wedge = np.where(wedge == 0.0, 360.0, wedge)  # a single chord: the wedge is all round
+    after = np.where(np.isnan(prev_phi), 180.0, (theta - prev_phi) % 360.0)
+    before = np.where(np.isnan(prev_phi), 180.0, (next_phi - theta) % 360.0)
+    use = (
+        (wedge_region != -1)
+        & (np.minimum(after, before) >= tol.SPOKE_MIN_ANGLE)
+        & (wedge >= tol.SPOKE_MIN_WEDGE)
+    )
+    # On a side other curves cross, the spoke's end goes between the crossings, and its side
+    # then bends A … → X → P → X' → … B: it must keep clear of those crossings.
+    cross_side, cross_t, cross_xy = crossed
+    lo_xy, hi_xy = A.copy(), B.copy()
+    if len(cross_side):
+        co = np.lexsort((cross_t, cross_side))
+        c_side, c_t, c_xy = cross_side[co], cross_t[co], cross_xy[co]
+        key_c = c_side + 0.999 * c_t
+        pos = np.searchsorted(key_c, g + 0.999 * t)
+        below = (pos > 0) & (c_side[np.maximum(pos - 1, 0)] == g)
+        above = (pos < len(c_side)) & (c_side[np.minimum(pos, len(c_side) - 1)] == g)
+        t_lo = np.where(below, c_t[np.maximum(pos - 1, 0)], -np.inf)
+        t_hi = np.where(above, c_t[np.minimum(pos, len(c_side) - 1)], np.inf)
+        use &= (t - t_lo >= tol.SPOKE_CROSSING_GAP) & (t_hi - t >= tol.SPOKE_CROSSING_GAP)
+        lo_xy[below] = c_xy[pos[below] - 1]
+        hi_xy[above] = c_xy[pos[above]]
+    # The spoke and its bent side may not cross a chord (touching at an end is allowed).
+    if len(ch_a) and use.any():
+        chord_lines = shapely.linestrings(np.stack([pa, pb], axis=1))
+        ctree = shapely.STRtree(chord_lines)
+        cand = np.flatnonzero(use)
+        for ends in ((F, P), (lo_xy, P), (P, hi_xy)):
+            lines = shapely.linestrings(np.stack([ends[0][cand], ends[1][cand]], axis=1))
+            si, _ = ctree.query(lines, predicate="crosses")
+            use[cand[si]] = False
+
+    # A strict star must be surrounded: no gap of 180° between its chords and spokes.
+    strict_idx = np.flatnonzero(strict)
+    if len(strict_idx):
+        e_star = np.concatenate([c_star, star[use]])
+        e_ang = np.concatenate([phi, theta[use]])
+        gap = _largest_gap(e_star, e_ang, n)
+        open_ = strict_idx[gap[strict_idx] >= 180.0 - tol.SPOKE_MIN_ANGLE / 2]
+        if len(open_):
+            return [(CROWDED_FEATURE, star_xy[open_])]
+    if not use.any():
+        return empty
+    star, g, t, P, wedge_region = star[use], g[use], t[use], P[use], wedge_region[use]
+    star_left = pack(side_left[g, 0], side_left[g, 1]) == cell_key[star]
+    across = np.where(star_left[:, None], side_right[g], side_left[g])
+    key = NONGRID + np.int64(key_base) + np.arange(len(g), dtype=np.int64)
+    region = np.where(wedge_region >= 0, wedge_region, UNKNOWN)
+    edges = (star_key[star], key, cell_key[star], region)
+    cells = np.unique(np.concatenate([cell_key[star], pack(across[:, 0], across[:, 1])]))
+    return _Spokes(key, P, g, t, edges, cells)
+
+
+def _wedges(star, theta, c_star, phi, c_region, n):
+    """For directions ``theta`` at stars ``star``: the star's chord directions just before and
+    after (counter-clockwise; NaN when the star has no chord) and the region between them."""
+    m = len(star)
+    prev_phi = np.full(m, np.nan)
+    next_phi = np.full(m, np.nan)
+    region = np.full(m, UNKNOWN, np.int64)
+    if len(c_star) == 0:
+        return prev_phi, next_phi, region
+    # Events sorted by (star, angle); chords repeated one turn below and above for the wrap.
+    ev_star = np.concatenate([c_star, c_star, c_star, star])
+    ev_ang = np.concatenate([phi - 360.0, phi, phi + 360.0, theta])
+    ev_chord = np.concatenate([np.arange(len(phi))] * 3 + [np.full(m, -1)])
+    ev_q = np.concatenate([np.full(3 * len(phi), -1), np.arange(m)])
+    o = np.lexsort((ev_chord < 0, ev_ang, ev_star))  # chords before queries at equal angle
+    ev_star, ev_ang, ev_chord, ev_q = ev_star[o], ev_ang[o], ev_chord[o], ev_q[o]
+    idx = np.arange(len(o))
+    is_chord = ev_chord >= 0
+    last = np.maximum.accumulate(np.where(is_chord, idx, -1))
+    nxt = np.minimum.accumulate(np.where(is_chord, idx, len(o))[::-1])[::-1]
+    q = ev_q >= 0
+    lp, ln = last[q], nxt[q]
+    qi = ev_q[q]
+    ok = (lp >= 0) & (ln < len(o))
+    ok[ok] &= (ev_star[lp[ok]] == ev_star[q][ok]) & (ev_star[ln[ok]] == ev_star[q][ok])
+    prev_phi[qi[ok]] = ev_ang[lp[ok]]
+    next_phi[qi[ok]] = ev_ang[ln[ok]]
+    region[qi[ok]] = c_region[ev_chord[lp[ok]]]
+    return prev_phi, next_phi, region
+
+
+def _largest_gap(e_star, e_ang, n) -> np.ndarray:
+    """``(n,)``: the largest angle between consecutive edge directions round each star (360
+    for a star with no edge, and for one edge)."""
+    gap = np.full(n, 360.0)
+    if len(e_star) == 0:
+        return gap
+    o = np.lexsort((e_ang, e_star))
+    st, an = e_star[o], e_ang[o]
+    first = np.ones(len(st), bool)
+    first[1:] = st[1:] != st[:-1]
+    start = np.flatnonzero(first)
+    nxt_ang = np.roll(an, -1)
+    last = np.ones(len(st), bool)
+    last[:-1] = st[1:] != st[:-1]
+    wrap_to = np.repeat(an[start], np.diff(np.append(start, len(st))))
+    d = np.where(last, wrap_to + 360.0 - an, nxt_ang - an)
+    best = np.zeros(n)
+    np.maximum.at(best, st, d)
+    has = np.zeros(n, bool)
+    has[st] = True
+    gap[has] = best[has]
+    return gap
 
 
 def _failed(conflicts: list, retry: np.ndarray | None = None) -> Polygons:
@@ -853,7 +1187,17 @@ def _best_split(poly, keys, xy, sharp):
             continue
         d = p[j] - p[i]
         a1 = np.degrees(np.arctan2(cross2(out_dir, d), np.dot(out_dir, d))) % 360.0
-        score = max(a1, ang[i] - a1)
-        if best is None or score < best[0]:
+        back = p[(j + 1) % n] - p[j]
+        b1 = np.degrees(np.arctan2(cross2(back, -d), np.dot(back, -d))) % 360.0
+        # The diagonal splits corner i into a1 and ang[i] - a1, and corner j into b1 and
+        # ang[j] - b1: prefer diagonals leaving corner j no part below 45° (bisecting corner
+        # i alone can cut a sliver off the far corner), then the best bisector of corner i.
+        if SPLIT_MODE == "bisect":
+            score = (0.0, -max(a1, ang[i] - a1))
+        elif SPLIT_MODE == "min4":
+            score = (0.0, min(a1, ang[i] - a1, b1, ang[j] - b1))
+        else:
+            score = (min(b1, ang[j] - b1, 45.0), min(a1, ang[i] - a1))
+        if best is None or score > best[0]:
             best = (score, j)
     return None if best is None else (i, best[1])

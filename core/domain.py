@@ -1,20 +1,25 @@
-"""Domain: the input curves and points, read and validated (paper section 2, input).
+"""Domain: the input curves and points, read and validated (paper section 2, input; 2.3.1).
 
 A domain is a set of curves (polylines, closed or open) and isolated points, in the plane. This
 module reads it from the JSON format of ``ARCHITECTURE.md`` section 4 or from an SVG file
 (through ``svgelements``), validates it once, and hands the rest of the pipeline the invariant it
 relies on:
 
-* every closed curve is a simple polygon (no repeated, self-touching or self-crossing points) of
-  at least three distinct points and positive area;
-* loops may touch or cross one another: they are noded into an arrangement of chains and faces
-  (:mod:`core.arrangement`), and the fill rule says which faces are meshed, each a region;
-* each loop is oriented with its even-odd interior on its left.
+* every closed curve (*loop*) has at least three distinct points and positive area; loops may
+  touch or cross one another and themselves: they are noded into an arrangement of chains and
+  faces (:mod:`core.arrangement`), and the fill rule says which faces are meshed, each a region;
+* every open curve (a *hanging* curve: a crack, a feature line) has two distinct points or more;
+  the parts of it inside the meshed region are carried on mesh edges without splitting a region;
+* every isolated point lies inside the meshed region and becomes a mesh vertex; a point on a
+  curve becomes a kept vertex of that curve;
+* each simple loop is oriented with its even-odd interior on its left.
 
-Two repairs are made, and logged: duplicate consecutive points (and a closing point that
-repeats the first) are merged, and a part of a loop with zero width (a spike that retraces
-itself, as font outlines have) is dropped when the loop's area is unchanged. Everything else
-wrong is a :class:`~core.errors.InvalidDomainError` that says what and where.
+Coordinates are rounded to multiples of ``COORDINATE_GRID`` × extent. Repairs, each logged: duplicate consecutive points (and a closing point that repeats the first)
+are merged; a part of a loop with zero width (a spike that retraces itself, as font outlines
+have) is dropped when the loop's area is unchanged; an open curve whose ends are within
+``NEARLY_CLOSED`` × extent is closed; coincident isolated points are merged. Everything else
+wrong is a :class:`~core.errors.InvalidDomainError` that says what and where — among them a
+domain with only open curves, which says how far each curve's ends are apart.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import shapely
-from shapely.validation import explain_validity, make_valid
+from shapely.validation import make_valid
 
 from . import tolerances as tol
 from .arrangement import Arrangement
@@ -149,9 +154,12 @@ class Domain:
 class ValidDomain:
     """The validated domain the pipeline works on.
 
-    ``loops`` are the validated input loops, ``(n_i, 2) float64``, oriented with the even-odd
-    interior on their left. ``arrangement`` holds the chains and regions the mesh is built on
-    (see :mod:`core.arrangement`); ``region`` is the whole meshed area as a shapely geometry.
+    ``loops`` are the validated input loops, ``(n_i, 2) float64``, simple ones oriented with the
+    even-odd interior on their left; ``open_curves`` the validated hanging curves.
+    ``arrangement`` holds the chains and regions the mesh is built on (see
+    :mod:`core.arrangement`); ``region`` is the whole meshed area as a shapely geometry.
+    ``points (p, 2)`` are the isolated points inside it; ``kept (k, 2)`` the input points that
+    lie on a curve, now vertices of it that the mesh keeps exactly.
     """
 
     loops: tuple
@@ -160,6 +168,9 @@ class ValidDomain:
     bounds: tuple
     fill: str
     arrangement: Arrangement
+    open_curves: tuple = ()
+    points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    kept: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     @property
     def area(self) -> float:
@@ -252,70 +263,73 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
     if not extent > 0:
         raise InvalidDomainError("the domain has zero extent: all its points coincide")
     merge = tol.DUPLICATE_POINT * extent
+    grid = tol.COORDINATE_GRID * extent
 
-    loops = []
+    loops, loop_curve, opens, open_curve = [], [], [], []
     for i, c in enumerate(domain.curves):
-        if not c.closed:
-            raise InvalidDomainError(
-                f"curve {i} is open (its ends are {np.linalg.norm(c.points[-1] - c.points[0]):.6g} "
-                'apart); only closed loops bound a domain. Close it, or mark it "closed": true '
-                "if its last point should connect to its first"
-            )
-        p = c.points
+        p = _on_grid(c.points, grid)
         if len(p) == 0:
             raise InvalidDomainError(f"curve {i} has no points")
-        # Merge duplicate consecutive points, including a closing point equal to the first.
-        keep = np.linalg.norm(p - np.roll(p, 1, axis=0), axis=1) > merge
-        if len(p) > 1 and not keep.any():
-            keep[0] = True
-        p = p[keep] if len(p) > 1 else p
-        if len(p) < 3:
-            raise InvalidDomainError(
-                f"curve {i} has {len(p)} distinct point(s); a closed loop needs at least 3"
-            )
-        if _loop_length(p) <= merge:
-            raise InvalidDomainError(f"curve {i} has zero length")
-        centred = p - p.mean(axis=0)
-        thinness = np.linalg.svd(centred, compute_uv=False)[-1] / np.sqrt(len(p))
-        if thinness <= math.sqrt(tol.MIN_LOOP_AREA) * extent:
-            raise InvalidDomainError(
-                f"curve {i} encloses zero area (its points are collinear), near {_fmt(p[0])}"
-            )
-        ring = shapely.LinearRing(p)
-        if not ring.is_simple:
-            p = _drop_zero_width_parts(p, i, extent)
-            ring = shapely.LinearRing(p)
-        if not ring.is_simple:
-            reason = explain_validity(shapely.Polygon(p))
-            where = reason.split("[", 1)[-1].rstrip("]") if "[" in reason else ""
-            raise InvalidDomainError(
-                f"curve {i} touches or crosses itself near ({where.replace(' ', ', ')}): "
-                "a loop must be a simple polygon; split it into separate loops"
-            )
-        loops.append(p)
+        closed = c.closed
+        gap = float(np.linalg.norm(p[-1] - p[0]))
+        if not closed and len(p) >= 3 and gap <= tol.NEARLY_CLOSED * extent:
+            log.warning("curve %d: closed its ends, %.3g apart (nearly closed)", i, gap)
+            closed = True
+        if not closed:
+            opens.append(_valid_open_curve(p, i, merge))
+            open_curve.append(i)
+            continue
+        loops.append(_valid_loop(p, i, merge, extent))
+        loop_curve.append(i)
+    if not loops:
+        gaps = ", ".join(
+            f"curve {i} is open (its ends are "
+            f"{np.linalg.norm(domain.curves[i].points[-1] - domain.curves[i].points[0]):.6g} apart)"
+            for i in open_curve[:3]
+        )
+        raise InvalidDomainError(
+            f"nothing to mesh: {gaps}; only closed loops bound a domain (open curves are "
+            'carried inside one). Close a curve, or mark it "closed": true if its last point '
+            "should connect to its first"
+        )
 
-    polys = [shapely.Polygon(p) for p in loops]
-    # Even-odd nesting: a loop's depth is the number of loops that contain it (loops may cross
-    # one another; the arrangement below nodes them).
-    depth = np.zeros(len(loops), dtype=int)
-    ptree = shapely.STRtree(polys)
-    probe = shapely.points([p[0] for p in loops])
-    pi, qi = ptree.query(probe, predicate="within")
-    for i, j in zip(pi.tolist(), qi.tolist()):
-        if i != j:
-            depth[i] += 1
-    oriented = []
-    for p, d in zip(loops, depth):
-        ccw = _signed_area(p) > 0
-        want_ccw = d % 2 == 0
-        oriented.append(p if ccw == want_ccw else p[::-1].copy())
+    points = _merged_points(_on_grid(domain.points, grid), merge)
+    points, kept, loops, opens = _points_on_curves(points, loops, opens, extent)
 
-    arr = build_arrangement(oriented, fill, extent)
+    oriented = _oriented(loops)
+    arr = build_arrangement(oriented, opens, fill, extent)
     if not arr.regions:
         raise InvalidDomainError(
             f"nothing to mesh: no face of the curves is inside under fill {fill!r}"
         )
     region = shapely.union_all(np.asarray(arr.regions, dtype=object))
+    shapely.prepare(region)
+    if opens:
+        lines = np.asarray([shapely.LineString(p) for p in opens], dtype=object)
+        inside = shapely.length(shapely.intersection(lines, region))
+        for k in np.flatnonzero(inside <= merge):
+            i = open_curve[k]
+            p = opens[k]
+            raise InvalidDomainError(
+                f"curve {i} is open (its ends are {np.linalg.norm(p[-1] - p[0]):.6g} apart) and "
+                "lies outside every meshed region, so there is nothing to carry it on. Close "
+                'it (mark it "closed": true) if it should bound a region, or move it inside one'
+            )
+    if len(kept):
+        # A point on a piece of curve the arrangement dropped (a curve retracing another, both
+        # sides one region) is an isolated point after all.
+        chain_xy = np.concatenate(arr.chains)
+        on_chain = np.isin(kept[:, 0] + 1j * kept[:, 1], chain_xy[:, 0] + 1j * chain_xy[:, 1])
+        points = np.concatenate([points, kept[~on_chain]])
+        kept = kept[on_chain]
+    if len(points):
+        out = ~shapely.contains_xy(region, points[:, 0], points[:, 1])
+        if out.any():
+            k = int(np.flatnonzero(out)[0])
+            raise InvalidDomainError(
+                f"point {k} at {_fmt(points[k])} lies outside every meshed region; isolated "
+                "points must be inside the domain"
+            )
     return ValidDomain(
         loops=tuple(oriented),
         region=region,
@@ -323,7 +337,132 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
         bounds=domain.bounds,
         fill=fill,
         arrangement=arr,
+        open_curves=tuple(opens),
+        points=points,
+        kept=kept,
     )
+
+
+def _on_grid(p: np.ndarray, grid: float) -> np.ndarray:
+    """``p`` rounded to multiples of ``grid``: coordinates that differ by less than that (a
+    vertex 1e-300 off a line) are one, so the arrangement never sees a sliver topology."""
+    return np.round(p / grid) * grid
+
+
+def _valid_loop(p: np.ndarray, i: int, merge: float, extent: float) -> np.ndarray:
+    """A closed curve with duplicates merged; zero-width spikes dropped (module docstring).
+
+    A loop that crosses or touches itself is kept: the arrangement nodes it like any crossing
+    of two loops (a figure-eight becomes two lobes meeting at a junction).
+    """
+    # Merge duplicate consecutive points, including a closing point equal to the first.
+    keep = np.linalg.norm(p - np.roll(p, 1, axis=0), axis=1) > merge
+    if len(p) > 1 and not keep.any():
+        keep[0] = True
+    p = p[keep] if len(p) > 1 else p
+    if len(p) < 3:
+        raise InvalidDomainError(
+            f"curve {i} has {len(p)} distinct point(s); a closed loop needs at least 3"
+        )
+    if _loop_length(p) <= merge:
+        raise InvalidDomainError(f"curve {i} has zero length")
+    centred = p - p.mean(axis=0)
+    thinness = np.linalg.svd(centred, compute_uv=False)[-1] / np.sqrt(len(p))
+    if thinness <= math.sqrt(tol.MIN_LOOP_AREA) * extent:
+        raise InvalidDomainError(
+            f"curve {i} encloses zero area (its points are collinear), near {_fmt(p[0])}"
+        )
+    if not shapely.LinearRing(p).is_simple:
+        p = _drop_zero_width_parts(p, i, extent)
+    return p
+
+
+def _valid_open_curve(p: np.ndarray, i: int, merge: float) -> np.ndarray:
+    """An open (hanging) curve with duplicate consecutive points merged."""
+    keep = np.ones(len(p), bool)
+    keep[1:] = np.linalg.norm(np.diff(p, axis=0), axis=1) > merge
+    p = p[keep]
+    if len(p) < 2:
+        raise InvalidDomainError(
+            f"curve {i} is open and has {len(p)} distinct point(s); an open curve needs at "
+            'least 2 (give a single point in "points" instead)'
+        )
+    return p
+
+
+def _merged_points(points: np.ndarray, merge: float) -> np.ndarray:
+    """Isolated points with coincident ones merged (the first of each kept, in input order)."""
+    if len(points) < 2:
+        return points
+    q = np.round(points / max(merge, 1e-300)).astype(np.int64)
+    _, first = np.unique(q, axis=0, return_index=True)
+    if len(first) < len(points):
+        log.warning("merged %d coincident isolated points", len(points) - len(first))
+    return points[np.sort(first)]
+
+
+def _points_on_curves(points, loops, opens, extent):
+    """Isolated points lying on a curve become kept vertices of that curve.
+
+    Returns the points left isolated, the kept ones ``(k, 2)``, and the curves with those
+    points inserted into the segments they lie on.
+    """
+    if len(points) == 0:
+        return points, np.zeros((0, 2)), loops, opens
+    curves = [(p, True) for p in loops] + [(p, False) for p in opens]
+    starts = np.concatenate([p if closed else p[:-1] for p, closed in curves])
+    ends = np.concatenate([np.roll(p, -1, axis=0) if closed else p[1:] for p, closed in curves])
+    owner = np.concatenate(
+        [np.full(len(p) if closed else len(p) - 1, k) for k, (p, closed) in enumerate(curves)]
+    )
+    local = np.concatenate([np.arange(len(p) if c else len(p) - 1) for p, c in curves])
+    tree = shapely.STRtree(shapely.linestrings(np.stack([starts, ends], axis=1)))
+    reach = tol.POINT_ON_CURVE * extent
+    pi, sj = tree.query(shapely.points(points), predicate="dwithin", distance=reach)
+    on = np.zeros(len(points), bool)
+    if len(pi) == 0:
+        return points, np.zeros((0, 2)), loops, opens
+    inserts: dict[int, list] = {}
+    for p_i, s_j in zip(pi.tolist(), sj.tolist()):
+        if on[p_i]:
+            continue
+        on[p_i] = True
+        inserts.setdefault(int(owner[s_j]), []).append((int(local[s_j]), points[p_i]))
+    new = [p for p, _ in curves]
+    for k, items in inserts.items():
+        p = new[k]
+        for seg, xy in sorted(items, key=lambda it: -it[0]):
+            a = p[seg]
+            if np.linalg.norm(xy - a) <= reach:
+                p = p.copy()
+                p[seg] = xy  # the point is that vertex: snap the vertex to it
+            elif np.linalg.norm(xy - p[(seg + 1) % len(p)]) <= reach:
+                p = p.copy()
+                p[(seg + 1) % len(p)] = xy
+            else:
+                p = np.insert(p, seg + 1, xy, axis=0)
+        new[k] = p
+    n_loops = len(loops)
+    return points[~on], points[on], new[:n_loops], new[n_loops:]
+
+
+def _oriented(loops: list) -> list:
+    """Each simple loop oriented with its even-odd interior on its left: a loop inside an odd
+    number of other simple loops runs clockwise. Self-crossing loops have no one orientation
+    and are returned as they are (the arrangement gives every chain its two sides anyway)."""
+    simple = [k for k, p in enumerate(loops) if shapely.LinearRing(p).is_simple]
+    depth = np.zeros(len(loops), dtype=int)
+    if simple:
+        ptree = shapely.STRtree([shapely.Polygon(loops[k]) for k in simple])
+        pi, qi = ptree.query(shapely.points([loops[k][0] for k in simple]), predicate="within")
+        for a, b in zip(pi.tolist(), qi.tolist()):
+            if a != b:
+                depth[simple[a]] += 1
+    out = list(loops)
+    for k in simple:
+        if (_signed_area(loops[k]) > 0) != (depth[k] % 2 == 0):
+            out[k] = loops[k][::-1].copy()
+    return out
 
 
 def _drop_zero_width_parts(p: np.ndarray, i: int, extent: float) -> np.ndarray:

@@ -223,8 +223,10 @@ class _Curves:
     Segments: ``starts``, ``ends (m, 2)``, ``chain (m,)`` in curve order. Vertices: ``xy (V, 2)``,
     ``vchain (V,)``, ``param (V,)`` (segment index of the vertex: chain's first segment + local
     index), ``turn (V,)`` turning angle in degrees (``inf`` at the ends of open chains, which
-    are junctions), ``junction (V,)`` an id shared by coincident chain ends (else −1),
-    ``prev``/``next (V, 2)`` the neighbouring vertices (an open end uses its only neighbour).
+    are junctions), ``junction (V,)`` an id shared by coincident chain ends (else −1), ``tip
+    (V,)`` the chain ends no other chain end meets (the free ends of hanging curves), ``forced
+    (V,)`` input points that lie on the curve, ``prev``/``next (V, 2)`` the neighbouring vertices
+    (an open end uses its only neighbour).
     """
 
     starts: np.ndarray
@@ -238,6 +240,8 @@ class _Curves:
     param: np.ndarray
     turn: np.ndarray
     junction: np.ndarray
+    tip: np.ndarray
+    forced: np.ndarray
     prev: np.ndarray
     next: np.ndarray
 
@@ -270,9 +274,14 @@ class _Curves:
         xy = np.concatenate(xy)
         is_end = np.concatenate(is_end)
         junction = np.full(len(xy), -1, np.int64)
+        tip = np.zeros(len(xy), bool)
         if is_end.any():
-            _, jid = np.unique(xy[is_end], axis=0, return_inverse=True)
+            _, jid, degree = np.unique(xy[is_end], axis=0, return_inverse=True, return_counts=True)
             junction[is_end] = jid.ravel()
+            tip[is_end] = degree[jid.ravel()] == 1
+        forced = np.zeros(len(xy), bool)
+        if len(dom.kept):
+            forced = np.isin(xy[:, 0] + 1j * xy[:, 1], dom.kept[:, 0] + 1j * dom.kept[:, 1])
         return cls(
             starts,
             ends,
@@ -285,6 +294,8 @@ class _Curves:
             np.concatenate(param),
             np.concatenate(turn),
             junction,
+            tip,
+            forced,
             np.concatenate(prev),
             np.concatenate(nxt),
         )
@@ -297,7 +308,7 @@ class _Curves:
         corner as two or three kinks a thousandth apart: one corner at this scale), so the
         chords pass the dropped ones within a fraction of the cell.
         """
-        sharp = self.turn > sharp_angle
+        sharp = (self.turn > sharp_angle) | self.forced
         keep = sharp.copy()
         for i in range(len(self.closed)):
             idx = np.flatnonzero(sharp & (self.vchain == i))
@@ -318,12 +329,13 @@ class _Curves:
             first[1:] = run[order][1:] != run[order][:-1]
             drop = np.ones(len(idx), bool)
             drop[order[first]] = False
-            drop &= self.junction[idx] < 0  # junctions stay
+            drop &= (self.junction[idx] < 0) & ~self.forced[idx]  # junctions stay
             keep[idx[drop]] = False
         return keep
 
-    def guides(self, feature: np.ndarray, s: float):
-        """Horizontal and vertical segments of half-length s through every kept vertex.
+    def guides(self, feature: np.ndarray, s: float, delta: float):
+        """Horizontal and vertical segments of half-length s through every kept vertex, and the
+        distance corners keep from them: δ, or ``STAR_CLEARANCE`` × s at a free end (``repel``).
 
         Each is oriented so that its right side points away from the bisector of the vertex's
         left wedge: the side a corner exactly on the guide moves to.
@@ -331,7 +343,7 @@ class _Curves:
         idx = np.flatnonzero(feature)
         if len(idx) == 0:
             z = np.zeros((0, 2))
-            return z, z
+            return z, z, np.zeros(0)
         v = self.xy[idx]
         din = v - self.prev[idx]
         dout = self.next[idx] - v
@@ -340,14 +352,89 @@ class _Curves:
         bis = dout - din
         left_turn = cross2(din, dout) > 0
         bis = np.where(left_turn[:, None], bis, -bis)
+        # At a hanging curve's free end (prev = next, its only neighbour) the corners on a guide
+        # move to the side away from the curve, as the curve's own repelling moves those it
+        # spans: the two never push one side's corners apart.
+        tip = self.tip[idx]
+        bis[tip] = dout[tip]
         ex, ey = np.array([s, 0.0]), np.array([0.0, s])
         # Horizontal guide: going +x its right is -y; vertical: going +y its right is +x.
         hx = np.where((bis[:, 1] >= 0)[:, None], 1.0, -1.0)
         vy = np.where((bis[:, 0] >= 0)[:, None], -1.0, 1.0)
+        reach = np.where(tip, tol.STAR_CLEARANCE * s, delta * s)
         return (
             np.concatenate([v - hx * ex, v - vy * ey]),
             np.concatenate([v + hx * ex, v + vy * ey]),
+            np.concatenate([reach, reach]),
         )
+
+
+def _snapped_points(grid: Grid, points: np.ndarray):
+    """Isolated points that become lattice corners, and the others.
+
+    A point moves its nearest lattice corner onto itself when the four cells around that corner
+    keep every angle within [``POINT_SNAP_MIN``, 180° − ``POINT_SNAP_MIN``] (a move of up to
+    about (s/4, s/4)); the point is then a corner of four deformed cells and needs no split.
+    The other points split their cell as in Fig. 6 (``cut._spokes``). Two points at one corner
+    are both left to the split (which then refines). Returns the pinned corners' keys and
+    positions and the other points.
+    """
+    if len(points) == 0:
+        z = np.zeros((0, 2))
+        return np.zeros(0, np.int64), z, z
+    rel = (points - grid.origin) / grid.size
+    corner = np.rint(rel).astype(np.int64)
+    a, b = (rel - corner).T
+    worst = np.full(len(points), 90.0)
+    # The four cells around a corner moved by (a, b), in units of s: each has the moved corner
+    # and three fixed ones; their smallest angle decides.
+    for sx in (1, -1):
+        for sy in (1, -1):
+            quad = np.stack(
+                [
+                    np.column_stack([a, b]),
+                    np.tile([sx, 0.0], (len(a), 1)),
+                    np.tile([sx, sy], (len(a), 1)),
+                    np.tile([0.0, sy], (len(a), 1)),
+                ],
+                axis=1,
+            )
+            e = np.roll(quad, -1, axis=1) - quad
+            f = -np.roll(e, 1, axis=1)
+            cosang = np.einsum("ijk,ijk->ij", e, f) / (
+                np.linalg.norm(e, axis=2) * np.linalg.norm(f, axis=2)
+            )
+            ang = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+            worst = np.minimum(worst, np.minimum(ang, 180.0 - ang).min(axis=1))
+    near = worst >= tol.POINT_SNAP_MIN
+    keys = pack(corner[:, 0], corner[:, 1])
+    uniq, count = np.unique(keys[near], return_counts=True)
+    near[near] = count[np.searchsorted(uniq, keys[near])] == 1
+    return keys[near], points[near], points[~near]
+
+
+def _pinned(moved, keys: np.ndarray, xy: np.ndarray):
+    """``moved`` with the corners ``keys`` placed at ``xy`` whatever repelling or tilting did."""
+    if len(keys) == 0:
+        return moved
+    other = ~np.isin(moved.keys, keys)
+    return type(moved)(
+        keys=np.concatenate([moved.keys[other], keys]),
+        xy=np.concatenate([moved.xy[other], xy]),
+        conflicts=moved.conflicts,
+    )
+
+
+def _point_guides(points: np.ndarray, s: float):
+    """Horizontal and vertical guides of half-length s through isolated points, kept at
+    ``STAR_CLEARANCE`` × s (see ``_Curves.guides``; a point has no wedge, so which side a
+    corner on a guide takes is arbitrary)."""
+    ex, ey = np.array([s, 0.0]), np.array([0.0, s])
+    return (
+        np.concatenate([points - ex, points - ey]),
+        np.concatenate([points + ex, points + ey]),
+        np.full(2 * len(points), tol.STAR_CLEARANCE * s),
+    )
 
 
 def _region_locator(dom: ValidDomain):
@@ -431,11 +518,21 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     d = delta * s
     starts, ends = curves.starts, curves.ends
     cells = _near_cells(grid, starts, ends, tree, d * (1.0 + 1e-6))
+    # Kept vertices and isolated points split their cell and the cells beside it (cut._spokes):
+    # the block of cells around them must be cut.
+    around_of = np.concatenate([curves.xy[feature], dom.points])
+    if len(around_of):
+        around = quadtree._dilate(grid.cell_of(around_of), 2, grid.n)
+        cells = np.unique(np.concatenate([cells, np.column_stack(unpack(around))]), axis=0)
     # Candidate corners: every corner of those cells.
     cx, cy = cells[:, 0], cells[:, 1]
     ck = np.unique(np.concatenate([pack(cx + dx, cy + dy) for dx in (0, 1) for dy in (0, 1)]))
     kx, ky = unpack(ck)
-    guides = curves.guides(feature, s)
+    pin_keys, pin_xy, stars = _snapped_points(grid, dom.points)
+    guides = curves.guides(feature, s, delta)
+    if len(stars):
+        guides = tuple(np.concatenate([g, pg]) for g, pg in zip(guides, _point_guides(stars, s)))
+    feature_xy = np.concatenate([curves.xy[feature], stars])
     for _attempt in range(1 + CHORD_RETRIES):
         moved = repel_corners(
             ck,
@@ -447,21 +544,32 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
             repel,
             delta,
             guides=guides,
-            features=curves.xy[feature],
+            features=feature_xy,
+            tips=curves.xy[curves.tip],
         )
         kept = feature
-        if feature.any():
-            moved, demoted = clear_features(moved, grid, curves.xy[feature], tree, delta)
+        if len(feature_xy):
+            moved, demoted = clear_features(moved, grid, feature_xy, tree, delta)
             kept = feature.copy()
-            # Junctions cannot be demoted: a junction whose sides cannot be pushed conflicts.
+            # Junctions, forced vertices and isolated points cannot be demoted: where the
+            # sides of their cell cannot be pushed away, they conflict.
             idx = np.flatnonzero(feature)
-            junction_stuck = demoted & (curves.junction[idx] >= 0)
-            if junction_stuck.any():
-                return [(CROWDED_FEATURE, curves.xy[idx[junction_stuck]])]
-            kept[idx[demoted]] = False
+            stuck = demoted[: len(idx)] & ((curves.junction[idx] >= 0) | curves.forced[idx])
+            if stuck.any() or demoted[len(idx) :].any():
+                return [(CROWDED_FEATURE, feature_xy[np.flatnonzero(demoted)])]
+            kept[idx[demoted[: len(idx)]]] = False
+        moved = _pinned(moved, pin_keys, pin_xy)
         timer.lap("repel", 0.2)
         if len(moved.conflicts):
             return [(CLOSE_CURVES, moved.conflicts)]
+        if len(pin_keys):
+            clear = shapely.distance(
+                shapely.points(pin_xy),
+                shapely.multilinestrings(shapely.linestrings(np.stack([starts, ends], axis=1))),
+            )
+            crowded = clear < tol.MIN_CORNER_CLEARANCE * s
+            if crowded.any():
+                return [(CROWDED_FEATURE, pin_xy[crowded])]
         polys = cut(
             grid,
             _with_corner_cells(cells, moved.keys),
@@ -471,6 +579,7 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
             kept,
             tree,
             region_of,
+            stars,
         )
         timer.lap("cut", 0.4)
         if not polys.conflicts or len(polys.retry_segments) == 0:
@@ -479,11 +588,13 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
         guides = (
             np.concatenate([guides[0], polys.retry_segments[:, 0]]),
             np.concatenate([guides[1], polys.retry_segments[:, 1]]),
+            np.concatenate([guides[2], np.full(len(polys.retry_segments), d)]),
         )
     if polys.conflicts:
         return polys.conflicts
     if quality == "tilt":
         tilted = tilt_moves(polys.crossings, grid, moved, TILT_TARGET, TILT_MAX_MOVE)
+        tilted = _pinned(tilted, pin_keys, pin_xy)
         again = cut(
             grid,
             _with_corner_cells(cells, tilted.keys),
@@ -493,6 +604,7 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
             kept,
             tree,
             region_of,
+            stars,
         )
         if not again.conflicts:  # where tilting makes the cut fail, keep the plain one
             polys, moved = again, tilted

@@ -53,17 +53,23 @@ def repel(
     size: float,
     strategy: str = "grid",
     delta: float = tol.DELTA,
-    guides: tuple[np.ndarray, np.ndarray] | None = None,
+    guides: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     features: np.ndarray | None = None,
+    tips: np.ndarray | None = None,
 ) -> Repelled:
     """Repel the candidate corners ``xy (k, 2)`` (lattice ``keys (k,)``) from the segments.
 
-    ``guides`` are extra axis-aligned segments ``(starts, ends)`` through the sharp vertices:
-    corners near them move grid-aligned (whatever the strategy), so that the cell sides around
-    a sharp vertex keep δ from it. A guide's right side is the side a corner exactly on it
+    ``guides`` are extra axis-aligned segments ``(starts, ends, reach)`` through the sharp
+    vertices: corners closer than ``reach`` to one move grid-aligned to that distance (whatever
+    the strategy), so that the cell sides around a sharp vertex keep δ from it, and those
+    around an isolated point or a hanging curve's tip keep ``STAR_CLEARANCE`` × s. A guide's right side is the side a corner exactly on it
     takes. ``features (f, 2)`` are the sharp vertices: a corner within ``FEATURE_ZONE`` of one
     may keep the smaller clearance ``MIN_CORNER_CLEARANCE_AT_FEATURE`` (inside an acute corner no
-    bounded move reaches the full clearance). Returns only the corners that moved.
+    bounded move reaches the full clearance). ``tips (t, 2)`` are the free ends of hanging
+    curves: a corner within its guides' reach (per axis) of one moves by them alone, behind the
+    tip, where the curve's own repelling would push it across the guide (a corner on the
+    curve's last segment goes to the curve's right, a guide sends it away from the curve).
+    Returns only the corners that moved.
     """
     d = delta * size
     pi, sj = points_near_segments(tree, xy, d * (1.0 + 1e-9))
@@ -76,30 +82,47 @@ def repel(
             move = _normal(xy, pi, starts[sj], ends[sj], d)
         else:
             raise ValueError(f"unknown repelling strategy {strategy!r}")
+    near = np.zeros(0, np.int64)  # corners behind a hanging curve's tip
     if guides is not None and len(guides[0]):
-        gtree = shapely.STRtree(shapely.linestrings(np.stack(guides, axis=1)))
-        gi, gj = points_near_segments(gtree, xy, d * (1.0 + 1e-9))
+        g_start, g_end, g_reach = guides
+        gtree = shapely.STRtree(shapely.linestrings(np.stack([g_start, g_end], axis=1)))
+        gi, gj = points_near_segments(gtree, xy, float(g_reach.max()) * (1.0 + 1e-9))
         if len(gi):
             gmove, gconf = _grid_aligned(
-                xy, gi, guides[0][gj], guides[1][gj], d, tol.ON_CURVE * size
+                xy, gi, g_start[gj], g_end[gj], g_reach[gj], tol.ON_CURVE * size
             )
             both = (gmove != 0) & (move != 0)
             opposite = np.any(both & (np.sign(gmove) != np.sign(move)), axis=1)
             conflict |= gconf | opposite
             move = np.where(np.abs(gmove) > np.abs(move), gmove, move)
+            if tips is not None and len(tips):
+                reach = tol.STAR_CLEARANCE * size * (1.0 + 1e-9)
+                ti, tj = shapely.STRtree(shapely.points(tips)).query(
+                    shapely.points(xy), predicate="dwithin", distance=reach * 1.5
+                )
+                near = ti[np.abs(xy[ti] - tips[tj]).max(axis=1) <= reach]
+                move[near] = gmove[near]
+                conflict[near] = gconf[near]
     new = xy + move
 
     # Verify; where a corner is pushed both ways or still too close (in a narrow gap, inside an
     # acute corner of the curve), take the best of a few bounded moves instead.
     clearance = tol.MIN_CORNER_CLEARANCE * size
     started_on = _on_curve(tree, xy, tol.ON_CURVE * size)
-    check = np.unique(pi) if len(pi) else np.zeros(0, np.int64)
+    # A corner moved round a hanging curve's tip may pass over the curve's end: that changes no
+    # side of any region (the same region is on both sides of the curve).
+    behind_tip = np.zeros(len(xy), bool)
+    behind_tip[near] = True
+    # Corners moved by a guide only are checked as well: a guide's move can bring a corner
+    # close to a curve it was clear of (the end of a guide beside a hanging curve's tip).
+    guided = np.flatnonzero(np.any(new != xy, axis=1))
+    check = np.unique(np.concatenate([pi, guided]).astype(np.int64))
     ok = np.ones(len(xy), bool)
     if len(check):
         ok[check] = (
             ~conflict[check]
             & (_clearance(tree, new[check]) >= clearance)
-            & ~_crosses(tree, xy[check], new[check], started_on[check])
+            & (~_crosses(tree, xy[check], new[check], started_on[check]) | behind_tip[check])
         )
     bad = np.zeros(len(xy), bool)
     fix = np.flatnonzero(~ok)
@@ -166,8 +189,12 @@ def _on_curve(tree, xy, eps):
 
 
 def _grid_aligned(xy, pi, a, b, d, on_curve):
-    """Per-axis moves from horizontal and vertical segments; conflicts where pushes oppose."""
+    """Per-axis moves from horizontal and vertical segments; conflicts where pushes oppose.
+
+    ``d`` is the distance to keep, one for all or one per ``(pi, a, b)`` pair.
+    """
     p = xy[pi]
+    d = np.broadcast_to(np.asarray(d, dtype=np.float64), pi.shape)
     seg = b - a
     horizontal = np.abs(seg[:, 1]) <= np.abs(seg[:, 0])
     # Outward side of a segment (the right of its direction, outside the meshed area):
@@ -190,7 +217,8 @@ def _grid_aligned(xy, pi, a, b, d, on_curve):
         sign = np.sign(gap)
         sign = np.where(np.abs(gap) <= on_curve, np.sign(right[m, axis]), sign)
         gap = np.where(np.abs(gap) <= on_curve, 0.0, gap)
-        need = np.where(spans & (np.abs(gap) < d), d - np.abs(gap), 0.0)
+        dm = d[m]
+        need = np.where(spans & (np.abs(gap) < dm), dm - np.abs(gap), 0.0)
         idx = pi[m]
         pos = np.where(sign > 0, need, 0.0)
         neg = np.where(sign < 0, need, 0.0)

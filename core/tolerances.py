@@ -36,8 +36,21 @@ MIN_FEATURE_CLEARANCE = 0.1
 #: deeper excursion is resolved by refinement.
 MAX_DROPPED_EXCURSION = 0.05
 
+#: Input coordinates are rounded to multiples of this (× domain extent): far below any cell
+#: size, and it makes a vertex a hair's breadth off another curve (1e-300 away) lie on it, so
+#: that no sliver topology reaches the arrangement.
+COORDINATE_GRID = 1e-10
+
 #: Duplicate consecutive input points closer than this (× domain extent) are merged.
 DUPLICATE_POINT = 1e-9
+
+#: An open curve whose ends are closer than this (× domain extent) is closed, with a warning: at
+#: any cell size that can resolve it such a gap is a drawing slip, not a crack.
+NEARLY_CLOSED = 1e-4
+
+#: An isolated point closer than this (× domain extent) to a curve lies on it: it is inserted
+#: into the curve as a kept vertex instead of being meshed as an isolated point next to it.
+POINT_ON_CURVE = 1e-9
 
 #: A loop whose area is below this (× extent²) is degenerate (zero-area).
 MIN_LOOP_AREA = 1e-12
@@ -74,3 +87,42 @@ FEATURE_MERGE = 0.25
 #: centre of the meshed polygon beside it; more would flatten that polygon's quads towards 180°
 #: (seen on the lake's thin slivers between a chord and a cell side).
 MAX_MIDPOINT_SHIFT = 0.25
+
+#: Fig. 6 spokes (an isolated point's or a hanging curve's free end's cell is split into four):
+#: a spoke ends on a cell side at the star's projection, kept at least SPOKE_SIDE_MARGIN (× the
+#: side) from the side's ends, and pulled towards the star by SPOKE_BULGE × the side's length,
+#: but at most SPOKE_PULL of their distance. The cell across the side then bulges by ~0.2 s: its
+#: corner there is ~136° instead of a flat 180°. A fixed bulge (not a fraction of the distance)
+#: keeps the spokes to far sides long, and the quads beside them wide.
+SPOKE_SIDE_MARGIN = 0.3
+SPOKE_BULGE = 0.2
+SPOKE_PULL = 0.6
+
+#: A spoke is drawn only into a meshed wedge between a star's chords at least SPOKE_MIN_WEDGE
+#: wide (degrees), and at least SPOKE_MIN_ANGLE from both chords: narrower pieces would be
+#: worse than the corners they split.
+SPOKE_MIN_WEDGE = 100.0
+SPOKE_MIN_ANGLE = 40.0
+
+#: A spoke's end keeps this far (× the side) from another curve's crossing of the same side.
+SPOKE_CROSSING_GAP = 0.15
+
+#: Cell sides keep this far (× s) from an isolated point or a hanging curve's free end: the
+#: spokes' ends on the near sides then bulge the cells across by the full SPOKE_BULGE and stay
+#: ≥ 0.14 s from the star.
+STAR_CLEARANCE = 0.35
+
+#: An isolated point moves its nearest lattice corner onto itself when the four cells around
+#: that corner keep every angle within [POINT_SNAP_MIN, 180° − POINT_SNAP_MIN]
+#: (pipeline._snapped_points; a move of (s/4, s/4) gives 53°–127°). Farther points are at least
+#: STAR_CLEARANCE from every side of their cell after repelling, and split it (Fig. 6).
+POINT_SNAP_MIN = 50.0
+
+#: A sharp vertex closer than this (× s) to a side its curve crosses next to it becomes that
+#: side's crossing (cut._snap_features_to_sides) instead of leaving a sliver between the side
+#: and the short chord to the crossing. Repelling keeps sides ≥ δ/2 = 0.125 s from sharp
+#: vertices and tries for δ: this catches the sides that repelling could not push to δ.
+FEATURE_SNAP = 0.0
+#: ... and only where the vertex projects onto the side at least this far (× the side) from its
+#: ends: the side's end on the other side of the curve would otherwise turn sharply.
+FEATURE_SNAP_MARGIN = 0.15

@@ -110,13 +110,23 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
     btree = shapely.STRtree(
         shapely.linestrings(np.stack([V[curve_edges[:, 0]], V[curve_edges[:, 1]]], axis=1))
     )
-    input_pts = np.concatenate(domain.arrangement.chains)
+    arr = domain.arrangement
+    two_sided = arr.left != arr.right
+    input_pts = np.concatenate([c for c, t in zip(arr.chains, two_sided) if t])
     dc = btree.query_nearest(shapely.points(input_pts), return_distance=True, all_matches=False)[1]
     assert dc.max() <= chord_tol, f"an input vertex is {dc.max():.3g} from the mesh boundary"
     b_len = np.linalg.norm(V[curve_edges[:, 1]] - V[curve_edges[:, 0]], axis=1).sum()
     assert b_len <= domain.perimeter * (1 + 1e-9), "mesh curves longer than the input curves"
     bm = to_curves(0.5 * (V[border[:, 0]] + V[border[:, 1]])) if len(border) else np.zeros(1)
     assert bm.max() <= chord_tol, f"a region border leaves the curves by {bm.max():.3g}"
+
+    hanging = [c for c, t in zip(arr.chains, two_sided) if not t]
+    if hanging:
+        _assert_hanging_carried(V, u, hanging, chord_tol, 1e-7 * extent)
+    for p in domain.points:
+        assert np.min(np.abs(V - p).max(axis=1)) == 0.0, f"point {p} is not a mesh vertex"
+    for p in domain.kept:
+        assert np.min(np.abs(V - p).max(axis=1)) == 0.0, f"kept point {p} is not a mesh vertex"
 
     # Regions: each region's quads cover that face of the arrangement, and no other.
     for r, face in enumerate(domain.arrangement.regions):
@@ -139,6 +149,30 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
         "boundary_length": float(b_len),
         "boundary_nodes": np.asarray(nodes, dtype=np.int64),
     }
+
+
+def _assert_hanging_carried(V, edges, chains, chord_tol: float, exact: float) -> None:
+    """Each hanging chain is a path of mesh edges: its ends are mesh vertices, and between two
+    consecutive mesh vertices lying exactly on it there is an edge, or a vertex within the chord
+    tolerance joined to both (the chord's midpoint, on a curved chain)."""
+    adj: dict = {}
+    for a, b in edges.tolist():
+        adj.setdefault(a, set()).add(b)
+        adj.setdefault(b, set()).add(a)
+    for c in chains:
+        line = shapely.LineString(c)
+        d = shapely.distance(line, shapely.points(V))
+        on = np.flatnonzero(d <= exact)
+        for end in (c[0], c[-1]):
+            assert np.min(np.abs(V[on] - end).max(axis=1)) == 0.0, (
+                f"the end {end} of a hanging curve is not a mesh vertex"
+            )
+        order = on[np.argsort(shapely.line_locate_point(line, shapely.points(V[on])))]
+        for u, w in zip(order[:-1], order[1:]):
+            common = [m for m in adj[u] & adj[w] if d[m] <= chord_tol]
+            assert w in adj[u] or common, (
+                f"the hanging curve is not carried between {V[u]} and {V[w]}"
+            )
 
 
 def _node_side(edges: np.ndarray, dist: np.ndarray, exact: float) -> np.ndarray:

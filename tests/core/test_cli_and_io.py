@@ -38,7 +38,7 @@ def test_cli_writes_json_obj_png_and_reports(tmp_path, capsys):
 
 def test_cli_bad_input_exits_nonzero_with_message(tmp_path):
     bad = tmp_path / "bad.json"
-    bad.write_text(json.dumps({"curves": [{"points": [[0, 0], [1, 1], [1, 0], [0, 1]]}]}))
+    bad.write_text(json.dumps({"curves": [{"points": [[0, 0], [1, 0], [2, 0]]}]}))
     proc = subprocess.run(
         [
             sys.executable,
@@ -56,7 +56,7 @@ def test_cli_bad_input_exits_nonzero_with_message(tmp_path):
         cwd=ROOT,
     )
     assert proc.returncode == 2
-    assert "touches or crosses itself" in proc.stderr
+    assert "curve 0 encloses zero area" in proc.stderr
     assert not (tmp_path / "o.json").exists()
 
 

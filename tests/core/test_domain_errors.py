@@ -50,22 +50,6 @@ def test_zero_area_loop():
         mesh([np.array([[0, 0], [1, 0], [2, 0.0]])])
 
 
-def test_self_crossing_loop_says_where():
-    bowtie = np.array([[0, 0], [1, 1], [1, 0], [0, 1.0]])
-    with pytest.raises(
-        InvalidDomainError, match=r"curve 0 touches or crosses itself near \(0\.5, 0\.5\)"
-    ):
-        mesh([bowtie])
-
-
-def test_self_touching_loop():
-    touching = np.array([[0, 0], [2, 0], [2, 2], [1, 0], [0, 2.0]])
-    with pytest.raises(
-        InvalidDomainError, match=r"curve 0 touches or crosses itself near \(1, 0\)"
-    ):
-        mesh([touching])
-
-
 def test_duplicate_consecutive_points_are_merged():
     p = square()
     doubled = np.repeat(p, 2, axis=0)
@@ -81,9 +65,35 @@ def test_unknown_fill_rule():
         mesh([square()], fill="nonzero")
 
 
-def test_open_curve_is_refused_with_the_gap():
-    with pytest.raises(InvalidDomainError, match=r"curve 0 is open \(its ends are 1 apart\)"):
+def test_only_open_curves_is_refused_with_the_gap():
+    with pytest.raises(
+        InvalidDomainError, match=r"nothing to mesh: curve 0 is open \(its ends are 1 apart\)"
+    ):
         mesh([Curve(np.array([[0, 0], [1, 0], [1, 1], [0, 1.0]]), closed=False)])
+
+
+def test_open_curve_outside_every_region_is_refused():
+    outside = Curve(np.array([[3, 0], [4, 1.0]]), closed=False)
+    with pytest.raises(InvalidDomainError, match=r"curve 1 is open .* lies outside every meshed"):
+        mesh([square(), outside])
+
+
+def test_nearly_closed_curve_is_closed_with_a_warning(caplog):
+    p = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [0, 1e-6]])
+    with caplog.at_level("WARNING"):
+        d = Domain(curves=[Curve(p, closed=False)]).validated()
+    assert "nearly closed" in caplog.text
+    assert d.area == pytest.approx(1.0, abs=1e-5) and not d.open_curves
+
+
+def test_open_curve_of_one_point():
+    with pytest.raises(InvalidDomainError, match=r"curve 1 is open and has 1 distinct point"):
+        mesh([square(), Curve(np.array([[0.5, 0.5], [0.5, 0.5]]), closed=False)])
+
+
+def test_point_outside_the_domain():
+    with pytest.raises(InvalidDomainError, match=r"point 1 at \(2, 2\) lies outside"):
+        core.quad_mesh(Domain(curves=[square()], points=[[0.5, 0.5], [2, 2]]), size=0.1)
 
 
 def test_absurd_coordinates():

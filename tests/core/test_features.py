@@ -1,0 +1,167 @@
+"""Hanging curves, isolated points, sharp features, pinched and self-crossing loops (issue 3).
+
+Paper section 2.3.1 and Fig. 6: a kept vertex (a sharp corner, a junction, a hanging curve's
+free end) or an isolated point is a mesh vertex exactly, and its cell is split around it first.
+Open curves inside a region are carried on mesh edges without splitting the region.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import core
+from core import Curve, Domain
+from core.domain import circle
+from core.quality import corner_angles
+
+from .conftest import square
+from .invariants import assert_valid_mesh, quad_areas
+
+SIZES = (0.1, 0.05, 0.02)
+
+
+def meshed(curves, size, points=(), fill="evenodd", **kw):
+    d = Domain(curves=curves, points=points).validated(fill)
+    m = core.quad_mesh(d, size=size, **kw)
+    assert_valid_mesh(m, d)
+    return d, m
+
+
+def edge_length_on_segment(mesh, a, b, eps=1e-9):
+    """Total length of mesh edges lying on the straight segment a → b."""
+    q = mesh.quads
+    e = np.unique(
+        np.sort(np.stack([q, np.roll(q, -1, axis=1)], axis=2).reshape(-1, 2), axis=1), axis=0
+    )
+    p, r = mesh.vertices[e[:, 0]], mesh.vertices[e[:, 1]]
+    d = (b - a) / np.linalg.norm(b - a)
+    off = lambda x: np.abs((x - a)[:, 0] * d[1] - (x - a)[:, 1] * d[0])  # noqa: E731
+    on = (off(p) < eps) & (off(r) < eps)
+    return float(np.linalg.norm(p[on] - r[on], axis=1).sum())
+
+
+def angles_at(mesh, xy):
+    """Angles of the quad corners at the mesh vertex at ``xy`` (input coordinates are rounded
+    to 1e-10 × extent, so within that)."""
+    gap = np.abs(mesh.vertices - xy).max(axis=1)
+    assert gap.min() <= 1e-9, f"no mesh vertex at {xy}"
+    v = int(np.argmin(gap))
+    ang = corner_angles(mesh.corners())
+    return ang[mesh.quads == v]
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_square_with_a_crack(size):
+    crack = np.array([[0.2, 0.5], [0.55, 0.6]])
+    d, m = meshed([square(), Curve(crack, closed=False)], size)
+    assert d.arrangement.n_regions == 1 and set(m.regions.tolist()) == {0}
+    assert quad_areas(m).sum() == pytest.approx(1.0)
+    # Carried on both sides: the edges along the crack add up to its length.
+    assert edge_length_on_segment(m, *crack) == pytest.approx(np.linalg.norm(crack[1] - crack[0]))
+    # The free ends are vertices, surrounded by quads (their angles add up to 360°).
+    for tip in crack:
+        assert angles_at(m, tip).sum() == pytest.approx(360.0)
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_cracks_from_the_boundary_and_across_do_not_split_the_region(size):
+    inward = Curve(np.array([[0.0, 0.5], [0.6, 0.55]]), closed=False)
+    across = Curve(np.array([[-0.2, 0.3], [1.2, 0.7]]), closed=False)  # clipped to the square
+    d, m = meshed([square(), inward, across], size)
+    assert d.arrangement.n_regions == 1 and set(m.regions.tolist()) == {0}
+    inside = np.array([[0.0, 0.3 + 0.4 * 0.2 / 1.4], [1.0, 0.7 - 0.4 * 0.2 / 1.4]])
+    assert edge_length_on_segment(m, *inside) == pytest.approx(
+        np.linalg.norm(inside[1] - inside[0])
+    )
+
+
+def test_curved_crack_in_a_circle():
+    x = np.linspace(-0.6, 0.6, 50)
+    d, m = meshed([circle(1.0, 128), Curve(np.column_stack([x, 0.3 * np.sin(5 * x)]), False)], 0.05)
+    assert set(m.regions.tolist()) == {0}
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_twenty_scattered_points_in_a_circle_are_vertices(size):
+    rng = np.random.default_rng(1)
+    r, a = np.sqrt(rng.uniform(0, 0.8, 20)), rng.uniform(0, 2 * np.pi, 20)
+    pts = np.column_stack([r * np.cos(a), r * np.sin(a)])
+    d, m = meshed([circle(1.0, 128)], size, points=pts)
+    assert len(d.points) == 20
+    for p in pts:  # assert_valid_mesh checks each is a vertex; each is also surrounded
+        assert angles_at(m, p).sum() == pytest.approx(360.0)
+
+
+def test_a_point_on_a_curve_becomes_a_kept_vertex():
+    d, m = meshed([square()], 0.1, points=[[0.5, 0.0], [0.5, 0.5]])
+    assert len(d.kept) == 1 and len(d.points) == 1
+    assert angles_at(m, np.array([0.5, 0.0])).sum() == pytest.approx(180.0)
+    ang = corner_angles(m.corners())
+    assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9  # measured: exactly
+
+
+def star(n=5, tip_deg=36.0):
+    """A regular star polygon whose outer tips have angle ``tip_deg``."""
+    tip = np.radians(tip_deg)
+    # Tip at (0, 1), inner vertices at radius r, angle pi/n off: solve the tip angle for r.
+    lo, hi = 1e-3, 1.0
+    for _ in range(80):
+        r = 0.5 * (lo + hi)
+        a1 = np.array([r * np.sin(np.pi / n), r * np.cos(np.pi / n)]) - [0.0, 1.0]
+        got = 2 * np.arctan2(abs(a1[0]), abs(a1[1]))
+        lo, hi = (r, hi) if got < tip else (lo, r)
+    ang = np.pi / 2 + np.arange(2 * n) * np.pi / n
+    rad = np.where(np.arange(2 * n) % 2 == 0, 1.0, r)
+    return np.column_stack([rad * np.cos(ang), rad * np.sin(ang)])
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_star_tips_keep_the_input_angle(size):
+    outline = star()
+    d, m = meshed([outline], size)
+    for tip in outline[::2]:
+        at = angles_at(m, tip)
+        assert at.sum() == pytest.approx(36.0, abs=1e-6)
+        assert len(at) == 1  # one quad fills the tip: its angle is the input angle
+    # Elsewhere the worst angle is measured, not bounded by the input (docs/design.md §12).
+    ang = corner_angles(m.corners())
+    assert ang.min() >= 10.0 and ang.max() <= 170.0
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_two_countries_sharing_a_border(size):
+    y = np.linspace(-1, 1, 40)
+    border = np.column_stack([0.1 * np.sin(3 * y), y])
+    west = np.vstack([[-1, -1], border[:-1], [-1, 1]])  # border[0] = (0,-1)… border[-1] = (0,1)
+    west = np.vstack([[-1, -1], border, [-1, 1]])
+    east = np.vstack([border[::-1], [1, -1], [1, 1]])[
+        [*range(len(border)), len(border), len(border) + 1]
+    ]
+    east = np.vstack([[1, -1], [1, 1], border[::-1]])
+    d, m = meshed([west, east], size, fill="union")
+    assert d.arrangement.n_regions == 2
+    assert quad_areas(m).sum() == pytest.approx(4.0, rel=1e-9)
+    for r in (0, 1):
+        assert quad_areas(m)[m.regions == r].sum() == pytest.approx(2.0, abs=0.02)
+
+
+@pytest.mark.parametrize("fill", ["evenodd", "union"])
+def test_squares_touching_at_a_corner(fill):
+    d, m = meshed([square(), square(1.0, (1.0, 1.0))], 0.1, fill=fill)
+    assert d.arrangement.n_regions == 2
+    assert angles_at(m, np.array([1.0, 1.0])).sum() == pytest.approx(180.0)  # 90° + 90°
+    assert set(m.regions.tolist()) == {0, 1}
+
+
+@pytest.mark.parametrize("size", SIZES)
+def test_figure_eight(size):
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    lemniscate = np.column_stack([np.cos(t), np.sin(t) * np.cos(t)]) / (1 + np.sin(t) ** 2)[:, None]
+    d, m = meshed([lemniscate], size)
+    assert d.arrangement.n_regions == 2
+    # The lobes meet at the crossing at right angles (the polyline's chords: within 1°).
+    assert angles_at(m, np.array([0.0, 0.0])).sum() == pytest.approx(180.0, abs=1.0)
+    lobes = [quad_areas(m)[m.regions == r].sum() for r in (0, 1)]
+    assert lobes[0] == pytest.approx(lobes[1], rel=1e-3)
+    assert sum(lobes) == pytest.approx(1.0, rel=0.01)  # the lemniscate of a = 1 encloses 1

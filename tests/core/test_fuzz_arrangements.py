@@ -1,0 +1,79 @@
+"""Fuzzing (hypothesis) of arrangements: random overlapping polygons and segment soups.
+
+Issue 3: whatever the curves do — cross, touch, overlap, share pieces, hang inside or outside,
+cross themselves — the result is a valid mesh or a ``QuadMeshError``, never an exception of
+another type, a hang, or an invalid mesh. Coordinates are drawn on a coarse lattice as well as
+freely, so that collinear overlaps, shared vertices and curves on grid lines happen often.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import core
+from core import Curve, QuadMeshError
+
+from .invariants import assert_valid_mesh
+
+SETTINGS = settings(
+    max_examples=120, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+
+#: Keeps every example fast: a mesh that would be larger is refused with a QuadMeshError.
+MAX_ELEMENTS = 40_000
+
+coordinate = st.one_of(
+    st.integers(0, 8).map(lambda k: k / 8.0),  # lattice: shared points, overlaps, grid lines
+    st.floats(0.0, 1.0, allow_nan=False, allow_subnormal=False),
+)
+point = st.tuples(coordinate, coordinate)
+
+
+@st.composite
+def polygon(draw):
+    """A random polygon of 3–7 points, possibly self-crossing, possibly degenerate."""
+    pts = draw(st.lists(point, min_size=3, max_size=7))
+    return np.asarray(pts, dtype=np.float64)
+
+
+@st.composite
+def segment_soup(draw):
+    """1–6 random open polylines of 2–4 points."""
+    lines = draw(st.lists(st.lists(point, min_size=2, max_size=4), min_size=1, max_size=6))
+    return [Curve(np.asarray(line, dtype=np.float64), closed=False) for line in lines]
+
+
+def mesh_or_error(domain: core.Domain, fill: str, size: float) -> None:
+    try:
+        valid = domain.validated(fill)
+        mesh = core.quad_mesh(valid, size=size, max_elements=MAX_ELEMENTS)
+    except QuadMeshError as exc:
+        assert str(exc), "a QuadMeshError must say what is wrong"
+        return
+    assert_valid_mesh(mesh, valid)
+
+
+@given(
+    st.lists(polygon(), min_size=1, max_size=4),
+    st.sampled_from(["evenodd", "union"]),
+    st.sampled_from([0.1, 0.05]),
+)
+@SETTINGS
+def test_overlapping_polygons(polys, fill, size):
+    mesh_or_error(core.Domain(curves=polys), fill, size)
+
+
+@given(
+    polygon(),
+    segment_soup(),
+    st.lists(point, max_size=5),
+    st.sampled_from(["evenodd", "union"]),
+    st.sampled_from([0.1, 0.05]),
+)
+@SETTINGS
+def test_segment_soups_inside_a_polygon(outline, soup, points, fill, size):
+    square = np.array([[-0.25, -0.25], [1.25, -0.25], [1.25, 1.25], [-0.25, 1.25]])
+    curves = [square, outline, *soup]
+    mesh_or_error(core.Domain(curves=curves, points=points), fill, size)
