@@ -14,13 +14,17 @@ Works on the level-0 cells near the curves (every cell the curves can reach afte
    curve piece by more than ``MAX_CHORD_DEVIATION``, chords in a cell do not cross, chords keep
    clear of cell corners, and sharp vertices keep clear of cell sides; anything else is a
    *conflict* returned to the pipeline, which refines.
-3. **Polygons.** The cell sides (split at crossings) and the chords form a planar graph. A
-   meshed polygon with a reflex corner (at a sharp vertex), or a sharp vertex wider than
-   ``MAX_FEATURE_WEDGE``, is split by diagonals to the visible vertex that best bisects that
-   corner, and the faces are found again, so every polygon is convex. Its faces are found with half-edges (the next half-edge is the clockwise
-   neighbour of the twin at the head vertex), all vectorised. A face inside one D cell is a
-   polygon; it is inside the domain when it lies left of a chord in curve direction (the domain
-   is left of every loop), and by a point-in-polygon test when it touches no chord.
+3. **Stars (Fig. 6).** Every kept vertex and isolated point first splits its cell: *spokes*
+   run from it to the sides of its cell that lie in a wide meshed wedge, each ending at the
+   star's projection pulled a little towards it (``_spokes``). An isolated point gets four, a
+   hanging curve's free end three or so; the cells across get a convex bulge and are subdivided.
+4. **Polygons.** The cell sides (split at crossings and spoke ends), the chords and the spokes
+   form a planar graph. Its faces are found with half-edges (the next half-edge is the
+   clockwise neighbour of the twin at the head vertex), all vectorised. A meshed polygon with a
+   reflex corner, or a kept vertex wider than ``MAX_FEATURE_WEDGE``, is split by the diagonal
+   whose smallest new angle is largest, and the faces are found again, so every polygon is
+   convex. A face inside one D cell is a polygon; its region is the one its chords give, or, if
+   it touches no chord, the region holding its vertex average.
 
 Invariant handed on: the polygons inside the domain tile it (up to chord error), each is convex
 and counter-clockwise, and two polygons sharing a side segment, chord or diagonal use the same
@@ -29,6 +33,7 @@ two end nodes — so midpoint subdivision keyed by those nodes is conforming.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, fields
 
@@ -42,8 +47,6 @@ from .quadtree import Grid, pack, unpack
 #: Keys at or above this are nodes that are not on the doubled lattice (crossings, sharp
 #: vertices, midpoints of partial sides and chords, polygon centres).
 NONGRID = np.int64(1) << 62
-
-SPLIT_MODE = "min4"
 
 #: Region label of a half-edge that does not know the region on its left (a cell side).
 UNKNOWN = -2
@@ -242,7 +245,6 @@ def cut(
         nodes = nodes.take((counts[nodes.loop] > 0) | ~closed[nodes.loop])
         crossings_per_loop = counts
 
-    nodes = _snap_features_to_sides(nodes, closed, a_xy, b_xy, s)
     node_param, node_loop, node_is_cross, node_xy = (
         nodes.param,
         nodes.loop,
@@ -338,10 +340,9 @@ def cut(
         conflicts.append((NUMERIC, pts[pt_cell[:, 0] == np.iinfo(np.int64).min]))
         return _failed(conflicts, retry)
     kept_nodes = np.flatnonzero(node_kept)
-    inside = kept_nodes[~node_is_cross[kept_nodes]]  # the others are on a side (snapped)
     for xy, c in zip(
-        np.concatenate([node_xy[inside], pts]),
-        np.concatenate([node_cell[inside], pt_cell]),
+        np.concatenate([node_xy[kept_nodes], pts]),
+        np.concatenate([node_cell[kept_nodes], pt_cell]),
     ):
         quad = [corner_xy(c[None, :] + o)[0] for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
         dside = min(_point_line_distance(xy, quad[k], quad[(k + 1) % 4]) for k in range(4))
@@ -351,13 +352,12 @@ def cut(
     if conflicts:
         return _failed(conflicts, retry)
 
-    # ---- Fig. 6: the cell of an isolated point or a hanging curve's free end -------------
+    # ---- Fig. 6: spokes from every kept vertex and isolated point ------------------------
     n_pts = len(pts)
     pt_key = NONGRID + n_nodes + np.arange(n_pts, dtype=np.int64)
     node_vertex = nodes.vertex
-    star_nodes = np.unique(inside[node_key[inside] == node_key[inside]])
-    _, first_of_key = np.unique(node_key[star_nodes], return_index=True)
-    star_nodes = star_nodes[first_of_key]  # one node per kept vertex (a junction has several)
+    _, first_of_key = np.unique(node_key[kept_nodes], return_index=True)
+    star_nodes = kept_nodes[first_of_key]  # one node per kept vertex (a junction has several)
     star_is_tip = curves.tip[node_vertex[star_nodes]]
     spokes = _spokes(
         star_xy=np.concatenate([node_xy[star_nodes], pts]),
@@ -621,76 +621,6 @@ class _Nodes:
         return _Nodes(*(getattr(self, f.name)[index] for f in fields(self)))
 
 
-def _snap_features_to_sides(nodes: _Nodes, closed, a_xy, b_xy, s: float) -> _Nodes:
-    """Let a kept vertex next to a cell side take the place of the curve's crossing there.
-
-    A sharp vertex within ``FEATURE_SNAP`` × s of a side that its curve crosses just before or
-    after it would leave a sliver between the side and the short chord to the crossing. The
-    vertex becomes that side's crossing instead: the side bends through it (A → vertex → B),
-    the cell it is not in bulges convexly, and the other one gets a reflex corner that the
-    convex split below resolves. Only a side with no other crossing, a vertex projecting onto
-    it (``FEATURE_SNAP_MARGIN`` from its ends), and a vertex that is not a junction or a hanging curve's end qualify.
-    """
-    n = len(nodes.loop)
-    if n == 0:
-        return nodes
-    nxt = _next_in_chain(nodes.loop, closed)
-    prv = np.arange(n)
-    has_next = nxt != np.arange(n)
-    prv[nxt[has_next]] = np.flatnonzero(has_next)
-    kept = np.flatnonzero((nodes.vertex >= 0) & (nodes.group < 0) & ~nodes.is_cross)
-    if len(kept) == 0:
-        return nodes
-    per_side = np.bincount(nodes.side[nodes.is_cross], minlength=len(a_xy))
-    best_x = np.full(len(kept), -1)
-    best_d = np.full(len(kept), np.inf)
-    best_t = np.zeros(len(kept))
-    F = nodes.xy[kept]
-    for cand in (prv[kept], nxt[kept]):
-        ok = nodes.is_cross[cand] & (cand != kept)
-        g = np.where(ok, nodes.side[cand], 0)
-        A, B = a_xy[g], b_xy[g]
-        e = B - A
-        length = np.linalg.norm(e, axis=1)
-        dist = np.abs(cross2(e, F - A)) / length
-        t = np.einsum("ij,ij->i", F - A, e) / length**2
-        ok &= (per_side[g] == 1) & (dist < tol.FEATURE_SNAP * s) & (dist < best_d)
-        ok &= (t > tol.FEATURE_SNAP_MARGIN) & (t < 1.0 - tol.FEATURE_SNAP_MARGIN)
-        best_x = np.where(ok, cand, best_x)
-        best_d = np.where(ok, dist, best_d)
-        best_t = np.where(ok, t, best_t)
-    use = best_x >= 0
-    f, x = kept[use], best_x[use]
-    # A crossing wanted by two vertices (one before it, one after) goes to the nearer.
-    order = np.argsort(best_d[use], kind="stable")
-    _, first = np.unique(x[order], return_index=True)
-    pick = order[first]
-    f, x, t = f[pick], x[pick], best_t[use][pick]
-    is_cross = nodes.is_cross.copy()
-    side, tt = nodes.side.copy(), nodes.t.copy()
-    entered, exited = nodes.entered.copy(), nodes.exited.copy()
-    is_cross[f] = True
-    side[f] = nodes.side[x]
-    tt[f] = t
-    entered[f] = nodes.entered[x]
-    exited[f] = nodes.exited[x]
-    keep = np.ones(n, bool)
-    keep[x] = False
-    snapped = _Nodes(
-        nodes.param,
-        nodes.loop,
-        is_cross,
-        nodes.xy,
-        side,
-        tt,
-        entered,
-        exited,
-        nodes.group,
-        nodes.vertex,
-    )
-    return snapped.take(keep)
-
-
 @dataclass(frozen=True)
 class _Spokes:
     """The Fig. 6 split of the cells holding a *star* (an isolated point or a hanging curve's
@@ -723,19 +653,20 @@ def _spokes(
     """Split the cell of each kept vertex and isolated point around it (paper 2.3.1, Fig. 6).
 
     A *star* is a kept vertex inside its cell (a sharp corner, a junction, a hanging curve's
-    free end) or an isolated point. From it, a *spoke* runs to each side of its cell whose
-    direction lies inside a meshed wedge between the star's chords, at least
-    ``SPOKE_MIN_ANGLE`` from both of them: an isolated point gets four, a free end three or
-    so, a wide corner of the curve one or two, an acute one none. The spoke's end is the
-    star's projection on the side (kept in its middle part), pulled towards the star by
-    ``SPOKE_BULGE`` × the side (at most ``SPOKE_PULL`` of the distance): the cell across has a
-    convex bulge there instead of a flat 180° corner, and is subdivided too.
+    free end) or an isolated point. Each meshed wedge between consecutive chords at a star that
+    is wider than ``SPOKE_MAX_WEDGE`` is cut by one to three *spokes*, each to a corner of the
+    star's cell or to a point on one of its sides (the star's projection, pulled towards the
+    star by ``SPOKE_BULGE`` × the side, at most ``SPOKE_PULL`` of the distance, so that the cell
+    across has a convex bulge instead of a flat 180° corner; that cell is subdivided too). Of
+    the choices, the one whose worst resulting corner is best is taken — the parts of the
+    wedge, the corner a spoke splits, the angles a spoke makes with its side and the bulge —
+    each scored as min(angle, 180° − angle), the distance from a degenerate corner.
 
     A spoke that would cross a chord, or end within ``SPOKE_CROSSING_GAP`` of another curve's
-    crossing of its side, is not drawn (the convex split of the polygons finishes those
-    corners). A *strict* star (isolated point or
-    free end) must come out with no gap of 180° or more between its edges, and alone in its
-    cell; otherwise the conflict is returned (as a list) and the pipeline refines.
+    crossing of its side, is not a choice (the convex split of the polygons finishes those
+    corners). A *strict* star (isolated point or free end) must come out alone in its cell and
+    with every gap between its edges below 180°; otherwise the conflict is returned (as a
+    list) and the pipeline refines.
     """
     z = np.zeros(0, np.int64)
     empty = _Spokes(z, np.zeros((0, 2)), z, np.zeros(0), (z, z, z, z), z)
@@ -750,32 +681,6 @@ def _spokes(
     if np.any(strict & ~alone):
         return [(CROWDED_FEATURE, star_xy[strict & ~alone])]
 
-    # The four sides of each star cell: S, E, N, W.
-    i, j = star_cell[:, 0], star_cell[:, 1]
-    four = np.stack(
-        [
-            grid_key(2 * i + 1, 2 * j),
-            grid_key(2 * i + 2, 2 * j + 1),
-            grid_key(2 * i + 1, 2 * j + 2),
-            grid_key(2 * i, 2 * j + 1),
-        ],
-        axis=1,
-    )
-    o = np.argsort(side_key)
-    side_of = o[np.searchsorted(side_key[o], four)]  # (n, 4) side indices
-    star, _ = np.nonzero(np.ones((n, 4), bool) & alone[:, None])
-    g = side_of[alone].ravel()
-    A, B = a_xy[g], b_xy[g]
-    e = B - A
-    F = star_xy[star]
-    t = np.einsum("ij,ij->i", F - A, e) / np.einsum("ij,ij->i", e, e)
-    t = np.clip(t, tol.SPOKE_SIDE_MARGIN, 1.0 - tol.SPOKE_SIDE_MARGIN)
-    M = A + t[:, None] * e
-    dist = np.linalg.norm(F - M, axis=1)
-    pull = np.minimum(tol.SPOKE_BULGE * np.linalg.norm(e, axis=1), tol.SPOKE_PULL * dist)
-    P = M + (pull / np.where(dist > 0, dist, 1.0))[:, None] * (F - M)
-    theta = np.degrees(np.arctan2(P[:, 1] - F[:, 1], P[:, 0] - F[:, 0])) % 360.0
-
     # The star's chords: direction from the star, and the region counter-clockwise after it.
     order = np.argsort(star_key)
     sk = star_key[order]
@@ -788,62 +693,250 @@ def _spokes(
     c_star = np.concatenate([sa[sa >= 0], sb[sb >= 0]])
     c_dir = np.concatenate([pb[sa >= 0] - pa[sa >= 0], pa[sb >= 0] - pb[sb >= 0]])
     c_region = np.concatenate([ch_left[sa >= 0], ch_right[sb >= 0]])
+    c_far = np.concatenate([pb[sa >= 0], pa[sb >= 0]])
     phi = np.degrees(np.arctan2(c_dir[:, 1], c_dir[:, 0])) % 360.0
-    prev_phi, next_phi, wedge_region = _wedges(star, theta, c_star, phi, c_region, n)
-    wedge = np.where(np.isnan(prev_phi), 360.0, (next_phi - prev_phi) % 360.0)
-    wedge = np.where(wedge == 0.0, 360.0, wedge)  # a single chord: the wedge is all round
-    after = np.where(np.isnan(prev_phi), 180.0, (theta - prev_phi) % 360.0)
-    before = np.where(np.isnan(prev_phi), 180.0, (next_phi - theta) % 360.0)
-    use = (
-        (wedge_region != -1)
-        & (np.minimum(after, before) >= tol.SPOKE_MIN_ANGLE)
-        & (wedge >= tol.SPOKE_MIN_WEDGE)
+
+    # Wedges: from each chord counter-clockwise to the next chord of the same star (a single
+    # chord: all round); a star without chords (an isolated point) has one wedge with no ends.
+    o = np.lexsort((phi, c_star))
+    w_star, w_from, w_region = c_star[o], phi[o], c_region[o]
+    last = np.ones(len(o), bool)
+    last[:-1] = w_star[1:] != w_star[:-1]
+    first_of = np.searchsorted(w_star, w_star)
+    w_to = np.where(last, w_from[first_of] + 360.0, np.roll(w_from, -1))
+    w_a = c_far[o]
+    w_b = np.where(last[:, None], c_far[o][first_of], np.roll(c_far[o], -1, axis=0))
+    bare = np.flatnonzero(~np.isin(np.arange(n), c_star))
+    w_star = np.concatenate([w_star, bare])
+    w_from = np.concatenate([w_from, np.full(len(bare), np.nan)])
+    w_to = np.concatenate([w_to, np.full(len(bare), np.nan)])
+    w_region = np.concatenate([w_region, np.full(len(bare), UNKNOWN, np.int64)])
+    w_a = np.concatenate([w_a, np.full((len(bare), 2), np.nan)])
+    w_b = np.concatenate([w_b, np.full((len(bare), 2), np.nan)])
+    width = np.where(np.isnan(w_from), 360.0, w_to - w_from)
+    wide = alone[w_star] & (w_region != -1) & (width > tol.SPOKE_MAX_WEDGE)
+    if not wide.any():
+        return empty
+
+    cand = _spoke_candidates(
+        np.unique(w_star[wide]), star_xy, star_cell, ch, crossed, side_key, a_xy, b_xy
     )
-    # On a side other curves cross, the spoke's end goes between the crossings, and its side
-    # then bends A … → X → P → X' → … B: it must keep clear of those crossings.
-    cross_side, cross_t, cross_xy = crossed
+    chosen = []  # (candidate index, region)
+    failed = []
+    for w in np.flatnonzero(wide).tolist():
+        st = int(w_star[w])
+        pick = _best_spokes(cand, st, star_xy[st], w_from[w], width[w], w_a[w], w_b[w])
+        if pick is None:
+            if strict[st]:
+                failed.append(st)
+            continue
+        chosen.extend((k, int(w_region[w])) for k in pick)
+    if failed:
+        return [(CROWDED_FEATURE, star_xy[failed])]
+    if not chosen:
+        return empty
+    idx = np.asarray([k for k, _ in chosen], dtype=np.int64)
+    reg = np.asarray([r for _, r in chosen], dtype=np.int64)
+    reg = np.where(reg >= 0, reg, UNKNOWN)
+    star = cand["star"][idx]
+    corner = cand["corner"][idx]
+    side_sp = ~corner
+    s_star, s_g, s_t, s_P = (
+        star[side_sp],
+        cand["g"][idx][side_sp],
+        cand["t"][idx][side_sp],
+        (cand["end"][idx][side_sp]),
+    )
+    s_cell = cell_key[s_star]
+    star_left = pack(side_left[s_g, 0], side_left[s_g, 1]) == s_cell
+    across = np.where(star_left[:, None], side_right[s_g], side_left[s_g])
+    key = NONGRID + np.int64(key_base) + np.arange(len(s_g), dtype=np.int64)
+    edges = (
+        np.concatenate([star_key[s_star], star_key[star[corner]]]),
+        np.concatenate([key, cand["corner_key"][idx][corner]]),
+        np.concatenate([s_cell, cell_key[star[corner]]]),
+        np.concatenate([reg[side_sp], reg[corner]]),
+    )
+    cells = np.unique(np.concatenate([cell_key[star], pack(across[:, 0], across[:, 1])]))
+    return _Spokes(key, s_P, s_g, s_t, edges, cells)
+
+
+def _spoke_candidates(stars, star_xy, star_cell, ch, crossed, side_key, a_xy, b_xy):
+    """The eight possible spokes of each of ``stars``: to the four corners of its cell and to
+    its (pulled) projections on the four sides, with their direction and the score of the
+    corners they make at their far end; impossible ones (crossing a chord, too close to another
+    curve's crossing of the side) are dropped. Returns a dict of parallel arrays."""
+    ch_a, ch_b, ch_cell_key, pa, pb, ka, kb, ch_left, ch_right = ch
+    m = len(stars)
+    i, j = star_cell[stars, 0], star_cell[stars, 1]
+    four = np.stack(
+        [
+            grid_key(2 * i + 1, 2 * j),
+            grid_key(2 * i + 2, 2 * j + 1),
+            grid_key(2 * i + 1, 2 * j + 2),
+            grid_key(2 * i, 2 * j + 1),
+        ],
+        axis=1,
+    )
+    so = np.argsort(side_key)
+    side_of = so[np.searchsorted(side_key[so], four)]  # (m, 4): S, E, N, W
+    # Corners counter-clockwise BL, BR, TR, TL = A of S, B of S, B of N, A of N.
+    C = np.stack(
+        [a_xy[side_of[:, 0]], b_xy[side_of[:, 0]], b_xy[side_of[:, 2]], a_xy[side_of[:, 2]]], axis=1
+    )
+    C_key = np.stack(
+        [
+            grid_key(2 * i, 2 * j),
+            grid_key(2 * i + 2, 2 * j),
+            grid_key(2 * i + 2, 2 * j + 2),
+            grid_key(2 * i, 2 * j + 2),
+        ],
+        axis=1,
+    )
+    F = star_xy[stars]
+
+    # A corner spoke is scored with the polygons it bounds (_best_spokes); a side spoke also by
+    # the bulge it makes in the cell across.
+    corner_score = np.full(C.shape[:2], 90.0)
+    # Side spokes: the projection on each side, in its middle part, pulled towards the star.
+    g = side_of.ravel()
+    A, B = a_xy[g], b_xy[g]
+    e = B - A
+    Fr = np.repeat(F, 4, axis=0)
+    t = np.einsum("ij,ij->i", Fr - A, e) / np.einsum("ij,ij->i", e, e)
+    t = np.clip(t, tol.SPOKE_SIDE_MARGIN, 1.0 - tol.SPOKE_SIDE_MARGIN)
+    M = A + t[:, None] * e
+    dist = np.linalg.norm(Fr - M, axis=1)
+    pull = np.minimum(tol.SPOKE_BULGE * np.linalg.norm(e, axis=1), tol.SPOKE_PULL * dist)
+    P = M + (pull / np.where(dist > 0, dist, 1.0))[:, None] * (Fr - M)
     lo_xy, hi_xy = A.copy(), B.copy()
+    ok_side = np.ones(len(g), bool)
+    cross_side, cross_t, cross_xy = crossed
     if len(cross_side):
         co = np.lexsort((cross_t, cross_side))
         c_side, c_t, c_xy = cross_side[co], cross_t[co], cross_xy[co]
-        key_c = c_side + 0.999 * c_t
-        pos = np.searchsorted(key_c, g + 0.999 * t)
+        pos = np.searchsorted(c_side + 0.999 * c_t, g + 0.999 * t)
         below = (pos > 0) & (c_side[np.maximum(pos - 1, 0)] == g)
         above = (pos < len(c_side)) & (c_side[np.minimum(pos, len(c_side) - 1)] == g)
         t_lo = np.where(below, c_t[np.maximum(pos - 1, 0)], -np.inf)
         t_hi = np.where(above, c_t[np.minimum(pos, len(c_side) - 1)], np.inf)
-        use &= (t - t_lo >= tol.SPOKE_CROSSING_GAP) & (t_hi - t >= tol.SPOKE_CROSSING_GAP)
+        ok_side &= (t - t_lo >= tol.SPOKE_CROSSING_GAP) & (t_hi - t >= tol.SPOKE_CROSSING_GAP)
         lo_xy[below] = c_xy[pos[below] - 1]
         hi_xy[above] = c_xy[pos[above]]
-    # The spoke and its bent side may not cross a chord (touching at an end is allowed).
-    if len(ch_a) and use.any():
-        chord_lines = shapely.linestrings(np.stack([pa, pb], axis=1))
-        ctree = shapely.STRtree(chord_lines)
-        cand = np.flatnonzero(use)
-        for ends in ((F, P), (lo_xy, P), (P, hi_xy)):
-            lines = shapely.linestrings(np.stack([ends[0][cand], ends[1][cand]], axis=1))
-            si, _ = ctree.query(lines, predicate="crosses")
-            use[cand[si]] = False
+    a1 = _unsigned_angle(lo_xy - P, Fr - P)
+    a2 = _unsigned_angle(Fr - P, hi_xy - P)
+    across = 360.0 - a1 - a2  # the corner of the cell across, at the bulge
+    side_score = _deviation(across)  # the star's own cell is scored polygon by polygon
 
-    # A strict star must be surrounded: no gap of 180° between its chords and spokes.
-    strict_idx = np.flatnonzero(strict)
-    if len(strict_idx):
-        e_star = np.concatenate([c_star, star[use]])
-        e_ang = np.concatenate([phi, theta[use]])
-        gap = _largest_gap(e_star, e_ang, n)
-        open_ = strict_idx[gap[strict_idx] >= 180.0 - tol.SPOKE_MIN_ANGLE / 2]
-        if len(open_):
-            return [(CROWDED_FEATURE, star_xy[open_])]
-    if not use.any():
-        return empty
-    star, g, t, P, wedge_region = star[use], g[use], t[use], P[use], wedge_region[use]
-    star_left = pack(side_left[g, 0], side_left[g, 1]) == cell_key[star]
-    across = np.where(star_left[:, None], side_right[g], side_left[g])
-    key = NONGRID + np.int64(key_base) + np.arange(len(g), dtype=np.int64)
-    region = np.where(wedge_region >= 0, wedge_region, UNKNOWN)
-    edges = (star_key[star], key, cell_key[star], region)
-    cells = np.unique(np.concatenate([cell_key[star], pack(across[:, 0], across[:, 1])]))
-    return _Spokes(key, P, g, t, edges, cells)
+    star_idx = np.concatenate([np.repeat(stars, 4), np.repeat(stars, 4)])
+    end = np.concatenate([C.reshape(-1, 2), P])
+    start = np.concatenate([Fr, Fr])
+    is_corner = np.concatenate([np.ones(4 * m, bool), np.zeros(4 * m, bool)])
+    score = np.concatenate([corner_score.ravel(), side_score])
+    ok = np.concatenate([np.ones(4 * m, bool), ok_side])
+    if len(ch_a):
+        ctree = shapely.STRtree(shapely.linestrings(np.stack([pa, pb], axis=1)))
+        side_part = ~is_corner
+        lo_all = np.concatenate([np.zeros((4 * m, 2)), lo_xy])
+        hi_all = np.concatenate([np.zeros((4 * m, 2)), hi_xy])
+        for a_end, b_end, which in (
+            (start, end, np.ones(len(ok), bool)),
+            (lo_all, end, side_part),
+            (end, hi_all, side_part),
+        ):
+            sel = np.flatnonzero(ok & which)
+            if len(sel):
+                lines = shapely.linestrings(np.stack([a_end[sel], b_end[sel]], axis=1))
+                hit, _ = ctree.query(lines, predicate="crosses")
+                ok[sel[hit]] = False
+    d = end - start
+    theta = np.degrees(np.arctan2(d[:, 1], d[:, 0])) % 360.0
+    keep = ok & (np.linalg.norm(d, axis=1) > 0)
+    out = {
+        "star": star_idx,
+        "theta": theta,
+        "score": score,
+        "corner": is_corner,
+        "corner_key": np.concatenate([C_key.ravel(), np.full(4 * m, -1)]),
+        "end": end,
+        "g": np.concatenate([np.full(4 * m, -1), g]),
+        "t": np.concatenate([np.zeros(4 * m), t]),
+    }
+    out = {k: v[keep] for k, v in out.items()}
+    o = np.argsort(out["star"], kind="stable")
+    out = {k: v[o] for k, v in out.items()}
+    out["first"] = np.searchsorted(out["star"], np.arange(len(star_xy)))
+    out["last"] = np.searchsorted(out["star"], np.arange(len(star_xy)), side="right")
+    out["cell_corners"] = np.full((len(star_xy), 4, 2), np.nan)
+    out["cell_corners"][stars] = C
+    return out
+
+
+def _best_spokes(cand, star: int, F, start: float, width: float, end_a, end_b):
+    """Indices (into ``cand``) of the spokes that best split the wedge of ``star`` (at ``F``)
+    from direction ``start`` over ``width`` degrees, between the chords ending at ``end_a``
+    and ``end_b`` (NaN: no chords, all round); None if no choice leaves every part within
+    ``MAX_FEATURE_WEDGE``.
+
+    Each choice is scored by the polygons it makes in the star's cell — the star, the ends of
+    two consecutive rays and the cell corners between them — by their worst corner, and by
+    the bulge each side spoke makes in the cell across.
+    """
+    lo, hi = int(cand["first"][star]), int(cand["last"][star])
+    theta, score, ends = cand["theta"][lo:hi], cand["score"][lo:hi], cand["end"][lo:hi]
+    corners = cand["cell_corners"][star]
+    bare = np.isnan(start)
+    base = 0.0 if bare else start
+    rel = (theta - base) % 360.0
+    inside = np.ones(len(rel), bool) if bare else (rel > 1e-6) & (rel < width - 1e-6)
+    c_rel = (np.degrees(np.arctan2(*(corners - F).T[::-1])) - base) % 360.0
+    idx = np.flatnonzero(inside)
+    best, best_key = None, None
+    for size in (3, 4) if bare else (1, 2, 3):
+        for combo in itertools.combinations(idx.tolist(), size):
+            combo = sorted(combo, key=lambda k: rel[k])
+            r = [rel[k] for k in combo]
+            e = [ends[k] for k in combo]
+            if bare:
+                rays = list(zip(r, e))
+                rays = rays + [(r[0] + 360.0, e[0])]
+            else:
+                rays = [(0.0, end_a), *zip(r, e), (width, end_b)]
+            worst = float(score[combo].min())
+            ok = True
+            for (r0, e0), (r1, e1) in zip(rays[:-1], rays[1:]):
+                # A part wider than MAX_FEATURE_WEDGE would be split again below.
+                if r1 - r0 > tol.MAX_FEATURE_WEDGE:
+                    ok = False
+                    break
+                between = [
+                    corners[q]
+                    for q in np.argsort((c_rel - r0) % 360.0)
+                    if 1e-6 < (c_rel[q] - r0) % 360.0 < r1 - r0 - 1e-6
+                ]
+                worst = min(worst, _worst_corner(np.array([F, e0, *between, e1])))
+            if not ok:
+                continue
+            key = (round(worst, 6), -size)
+            if best_key is None or key > best_key:
+                best, best_key = [lo + k for k in combo], key
+    return best
+
+
+def _worst_corner(poly: np.ndarray) -> float:
+    """The smallest min(angle, 180° − angle) of a polygon's corners (any orientation)."""
+    prev, nxt = np.roll(poly, 1, axis=0), np.roll(poly, -1, axis=0)
+    return float(_deviation(_unsigned_angle(prev - poly, nxt - poly)).min())
+
+
+def _unsigned_angle(u, v) -> np.ndarray:
+    """Angle (degrees, 0–180) between vectors ``u`` and ``v``."""
+    return np.degrees(np.abs(np.arctan2(cross2(u, v), np.einsum("...i,...i->...", u, v))))
+
+
+def _deviation(angle) -> np.ndarray:
+    """min(angle, 180° − angle): how far a corner is from degenerate (0° or 180°)."""
+    return np.minimum(angle, 180.0 - angle)
 
 
 def _wedges(star, theta, c_star, phi, c_region, n):
@@ -1190,14 +1283,9 @@ def _best_split(poly, keys, xy, sharp):
         back = p[(j + 1) % n] - p[j]
         b1 = np.degrees(np.arctan2(cross2(back, -d), np.dot(back, -d))) % 360.0
         # The diagonal splits corner i into a1 and ang[i] - a1, and corner j into b1 and
-        # ang[j] - b1: prefer diagonals leaving corner j no part below 45° (bisecting corner
-        # i alone can cut a sliver off the far corner), then the best bisector of corner i.
-        if SPLIT_MODE == "bisect":
-            score = (0.0, -max(a1, ang[i] - a1))
-        elif SPLIT_MODE == "min4":
-            score = (0.0, min(a1, ang[i] - a1, b1, ang[j] - b1))
-        else:
-            score = (min(b1, ang[j] - b1, 45.0), min(a1, ang[i] - a1))
+        # ang[j] - b1: take the one whose smallest new angle is largest (bisecting corner i
+        # alone can cut a sliver off the far corner).
+        score = min(a1, ang[i] - a1, b1, ang[j] - b1)
         if best is None or score > best[0]:
             best = (score, j)
     return None if best is None else (i, best[1])

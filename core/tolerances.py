@@ -98,11 +98,9 @@ SPOKE_SIDE_MARGIN = 0.3
 SPOKE_BULGE = 0.2
 SPOKE_PULL = 0.6
 
-#: A spoke is drawn only into a meshed wedge between a star's chords at least SPOKE_MIN_WEDGE
-#: wide (degrees), and at least SPOKE_MIN_ANGLE from both chords: narrower pieces would be
-#: worse than the corners they split.
-SPOKE_MIN_WEDGE = 100.0
-SPOKE_MIN_ANGLE = 40.0
+#: A meshed wedge at a star wider than this (degrees) is cut by spokes (cut._spokes); up to it
+#: the wedge's quad is within the paper's bound already.
+SPOKE_MAX_WEDGE = 135.0
 
 #: A spoke's end keeps this far (× the side) from another curve's crossing of the same side.
 SPOKE_CROSSING_GAP = 0.15
@@ -117,12 +115,3 @@ STAR_CLEARANCE = 0.35
 #: (pipeline._snapped_points; a move of (s/4, s/4) gives 53°–127°). Farther points are at least
 #: STAR_CLEARANCE from every side of their cell after repelling, and split it (Fig. 6).
 POINT_SNAP_MIN = 50.0
-
-#: A sharp vertex closer than this (× s) to a side its curve crosses next to it becomes that
-#: side's crossing (cut._snap_features_to_sides) instead of leaving a sliver between the side
-#: and the short chord to the crossing. Repelling keeps sides ≥ δ/2 = 0.125 s from sharp
-#: vertices and tries for δ: this catches the sides that repelling could not push to δ.
-FEATURE_SNAP = 0.0
-#: ... and only where the vertex projects onto the side at least this far (× the side) from its
-#: ends: the side's end on the other side of the curve would otherwise turn sharply.
-FEATURE_SNAP_MARGIN = 0.15
