@@ -3,8 +3,10 @@
 Reading: Bézier splines are sampled at the curve's own resolution (the points ``to_mesh()``
 would give), poly splines point by point, NURBS and anything else through the evaluated mesh;
 text objects through their evaluated curve; mesh objects through their wire edges, or else the
-boundary of their faces. Everything is in object-local space, fitted to one plane (non-planar
-input is refused with the measured deviation), and handed to the core as 2-D loops.
+boundary of their faces, and their loose vertices as isolated points. Open splines and open
+edge chains are hanging curves. Everything is in object-local space, fitted to one plane
+(non-planar input is refused with the measured deviation), and handed to the core as 2-D
+curves.
 
 Writing: one new mesh object per input, in the input's collections and with its transform, built
 with bulk ``foreach_set`` writes (no per-element Python loops), with face attributes
@@ -44,8 +46,10 @@ class Outline:
 
 def read_outline(ob, depsgraph) -> Outline:
     """Read ``ob`` (CURVE, FONT or MESH) as a planar outline; raise a core error if unusable."""
+    points = np.zeros((0, 3))
     if ob.type == "MESH":
         loops = _mesh_loops(ob.data)
+        points = _loose_vertices(ob.data)
     elif ob.type == "FONT":
         ob_eval = ob.evaluated_get(depsgraph)
         curve = ob_eval.to_curve(depsgraph, apply_modifiers=False)
@@ -59,7 +63,19 @@ def read_outline(ob, depsgraph) -> Outline:
         loops = _curve_loops(ob.data, ob.evaluated_get(depsgraph), depsgraph)
     if not loops:
         raise InvalidDomainError(f"{ob.name} has no splines or edge loops to fill")
-    return _planar(loops, ob)
+    return _planar(loops, ob, points)
+
+
+def _loose_vertices(me) -> np.ndarray:
+    """``(k, 3)`` vertices on no edge: isolated points the mesh must have as vertices."""
+    used = np.zeros(len(me.vertices), bool)
+    if len(me.edges):
+        ev = np.empty(len(me.edges) * 2, np.int64)
+        me.edges.foreach_get("vertices", ev)
+        used[ev] = True
+    co = np.empty(len(me.vertices) * 3)
+    me.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3)[~used]
 
 
 def _bezier(points, resolution: int, cyclic: bool) -> np.ndarray:
@@ -125,8 +141,9 @@ def _mesh_loops(me) -> list:
     if np.any(degree > 2):
         v = int(np.flatnonzero(degree > 2)[0])
         raise InvalidDomainError(
-            f"vertex {v} joins {degree[v]} outline edges: an edge-loop mesh must be closed "
-            "loops, each vertex on exactly two edges"
+            f"vertex {v} joins {degree[v]} outline edges: an edge-loop mesh must be loops or "
+            "open chains, each vertex on at most two edges; split it there into separate "
+            "chains (Edge > Rip, or separate objects)"
         )
     neighbours = {}
     for a, b in chosen.tolist():
@@ -163,8 +180,9 @@ def _component(neighbours, start):
     return comp
 
 
-def _planar(loops, ob) -> Outline:
-    pts = np.concatenate([p for p, _ in loops])
+def _planar(loops, ob, points=None) -> Outline:
+    points = np.zeros((0, 3)) if points is None else points
+    pts = np.concatenate([p for p, _ in loops] + [points])
     origin = pts.mean(axis=0)
     extent = float(np.ptp(pts, axis=0).max()) or 1.0
     _, _, vt = np.linalg.svd(pts - origin, full_matrices=False)
@@ -187,9 +205,10 @@ def _planar(loops, ob) -> Outline:
     for p, closed in loops:
         uv = np.column_stack([(p - origin) @ axis_u, (p - origin) @ axis_v])
         curves.append(Curve(uv, closed))
+    uv_points = np.column_stack([(points - origin) @ axis_u, (points - origin) @ axis_v])
     m = np.array(ob.matrix_world)[:3, :3]
     scale = float(np.sqrt(np.linalg.norm(m @ axis_u) * np.linalg.norm(m @ axis_v))) or 1.0
-    return Outline(Domain(curves=tuple(curves)), origin, axis_u, axis_v, scale)
+    return Outline(Domain(curves=tuple(curves), points=uv_points), origin, axis_u, axis_v, scale)
 
 
 def write_mesh(ob, outline: Outline, mesh, region_materials: bool = False):

@@ -37,6 +37,7 @@ def expected(ob, size):
     bridge = importlib.import_module(MODULE + ".bridge")
     core = vendored()
     outline = bridge.read_outline(ob, bpy.context.evaluated_depsgraph_get())
+    size = float(np.float32(size))  # Blender keeps float properties in single precision
     mesh = core.quad_mesh(outline.domain, size / outline.scale, quality="tilt")
     return mesh, core.quality(mesh)
 
@@ -118,6 +119,49 @@ def test_edge_loop_mesh(scene):
     ang, area = quad_angles_and_area(bpy.context.active_object)
     assert len(bpy.context.active_object.data.polygons) == mesh.n_quads
     assert area == pytest.approx(64 / 2 * math.sin(2 * math.pi / 64), rel=1e-3)
+
+
+def test_open_spline_inside_a_circle_is_carried(scene):
+    """A curve object with a closed and an open spline: the open one is a hanging curve (a
+    feature line) the quads follow, without splitting the fill."""
+    bpy.ops.curve.primitive_bezier_circle_add(radius=2.0)
+    ob = bpy.context.active_object
+    line = ob.data.splines.new("POLY")
+    line.points.add(1)  # a new spline has one point
+    line.points[0].co = (-1.0, -0.3, 0.0, 1.0)
+    line.points[1].co = (1.2, 0.4, 0.0, 1.0)
+    mesh, q = expected(ob, 0.2)
+    assert fill(size=0.2) == {"FINISHED"}
+    new = bpy.context.active_object
+    assert len(new.data.polygons) == mesh.n_quads
+    co = np.empty(len(new.data.vertices) * 3)
+    new.data.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    for end in ([-1.0, -0.3, 0.0], [1.2, 0.4, 0.0]):  # the free ends are vertices
+        assert np.abs(co - end).max(axis=1).min() < 1e-6
+    regions = np.empty(len(new.data.polygons), np.int32)
+    new.data.attributes["quadmesh_region"].data.foreach_get("value", regions)
+    assert set(regions.tolist()) == {0}  # the line does not split the region
+
+
+def test_loose_vertices_of_an_edge_loop_are_mesh_vertices(scene):
+    bpy.ops.mesh.primitive_circle_add(vertices=64, radius=1.0, fill_type="NOTHING")
+    ring = bpy.context.active_object
+    pins = [(0.31, 0.2, 0.0), (-0.4, -0.35, 0.0), (0.05, 0.6, 0.0)]
+    n0 = len(ring.data.vertices)
+    ring.data.vertices.add(len(pins))
+    for k, p in enumerate(pins):
+        ring.data.vertices[n0 + k].co = p
+    ring.data.update()
+    mesh, q = expected(ring, 0.1)
+    assert fill(size=0.1) == {"FINISHED"}
+    new = bpy.context.active_object
+    assert len(new.data.polygons) == mesh.n_quads
+    co = np.empty(len(new.data.vertices) * 3)
+    new.data.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    for p in pins:
+        assert np.abs(co - p).max(axis=1).min() < 1e-6
 
 
 def test_rotated_and_scaled_curve(scene):
