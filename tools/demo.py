@@ -30,7 +30,19 @@ RUNS = [
     ("lshape", 1 / 20, None),
     ("text", 1 / 120, None),
     ("home_icon", 1 / 60, None),
+    # Issue 3: hanging curves and points, 36° tips, a shared border, a pinch, a self-crossing.
+    ("crack", 1 / 20, None),
+    ("star", 1 / 40, None),
+    ("countries", 1 / 40, None),
+    ("pinched", 1 / 20, None),
+    ("figure8", 1 / 40, None),
 ]
+
+#: Samples meshed with fill "union" (every face its own region); the others use "evenodd".
+UNION = {"two_circles", "countries"}
+
+#: The panels of docs/images/features.png: (sample, size as a fraction of the extent).
+FEATURES = [("crack", 1 / 20), ("star", 1 / 30), ("countries", 1 / 30), ("figure8", 1 / 40)]
 
 
 def main() -> None:
@@ -41,7 +53,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, frac, paper in RUNS:
         path = SAMPLES / (f"{name}.svg" if name == "home_icon" else f"{name}.json")
-        domain = core.Domain.load(path).validated("union" if name == "two_circles" else "evenodd")
+        domain = core.Domain.load(path).validated("union" if name in UNION else "evenodd")
         size = domain.extent * frac
         t = time.perf_counter()
         mesh = core.quad_mesh(domain, size=size)
@@ -57,7 +69,43 @@ def main() -> None:
             f"{q['theta_max']:.1f}° | {q['alpha_min']:.3f} | {q['alpha_avg']:.3f} | {worst} | "
             f"{elapsed * 1000:.0f} ms | {ref} |"
         )
+    features_picture(OUT / "features.png")
     print(f"\npictures and meshes in {OUT.relative_to(ROOT)}/")
+
+
+def features_picture(path: Path) -> None:
+    """Four feature samples side by side: the curves in red, each region its own colour."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.collections import PolyCollection
+
+    palette = np.array([[0.62, 0.78, 0.92], [0.98, 0.80, 0.55], [0.70, 0.88, 0.65]])
+    fig, axes = plt.subplots(1, len(FEATURES), figsize=(4.2 * len(FEATURES), 4.8))
+    for ax, (name, frac) in zip(axes, FEATURES):
+        domain = core.Domain.load(SAMPLES / f"{name}.json").validated(
+            "union" if name in UNION else "evenodd"
+        )
+        mesh = core.quad_mesh(domain, size=domain.extent * frac)
+        q = core.quality(mesh)
+        colours = palette[mesh.regions % len(palette)]
+        ax.add_collection(
+            PolyCollection(mesh.corners(), facecolors=colours, edgecolors="k", linewidths=0.3)
+        )
+        for chain, closed in zip(domain.arrangement.chains, domain.arrangement.closed):
+            xy = np.vstack([chain, chain[:1]]) if closed else chain
+            ax.plot(xy[:, 0], xy[:, 1], color="#c0392b", lw=1.2)
+        if len(domain.points):
+            ax.plot(domain.points[:, 0], domain.points[:, 1], "o", color="#c0392b", ms=3)
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.set_axis_off()
+        ax.set_title(f"{name}: {q['E']} quads, θ ∈ [{q['theta_min']:.0f}°, {q['theta_max']:.0f}°]")
+    fig.tight_layout(pad=1.5)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
 
 
 if __name__ == "__main__":
