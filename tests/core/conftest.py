@@ -14,8 +14,10 @@ SAMPLES = Path(__file__).resolve().parents[2] / "samples"
 #: Sample domains that are smooth (no vertex turning by more than the default sharp angle),
 #: the ones the paper's section-3 analysis covers.
 SMOOTH = ["circle", "annulus", "flower", "face", "cat", "lake"]
-#: Samples with sharp corners (the two circles meet at two reflex corners).
+#: Samples with sharp corners (the two circles meet at two reflex corners), hanging curves and
+#: points, junctions, a pinch and a self-crossing loop.
 SHARP = ["square", "lshape", "two_circles", "text", "home_icon"]
+SHARP += ["crack", "star", "countries", "pinched", "figure8"]
 #: Three sizes per sample, as fractions of its extent. The lake's features are ~0.8 km wide in a
 #: 280 km extent, so its sizes are small (and a coarser request refines to about these anyway).
 SIZES = {name: (1 / 20, 1 / 50, 1 / 120) for name in SMOOTH + SHARP}
