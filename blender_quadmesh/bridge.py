@@ -20,9 +20,13 @@ import bpy
 import numpy as np
 
 from .core import Curve, Domain, InvalidDomainError
+from .core.mesh import border_edges_of
 from .core.quality import min_angles
 
 SUPPORTED = {"CURVE", "FONT", "MESH"}
+
+#: Where Blender keeps UV seams: ".uv_seam" up to 4.x, "uv_seam" from 5.0 (BLENDER_NOTES.md).
+SEAM_ATTRIBUTE = "uv_seam" if bpy.app.version >= (5, 0, 0) else ".uv_seam"
 
 #: Points farther than this (× the outline's extent) from their best-fit plane make the outline
 #: non-planar. Text and curves drawn in Blender are flat to float precision.
@@ -257,25 +261,25 @@ def write_mesh(ob, outline: Outline, mesh, region_materials: bool = False):
 
 
 def _mark_borders(me, mesh) -> None:
-    """Boundary and region-border edges: sharp and seams (bulk, via the RNA flags)."""
+    """Boundary and region-border edges: sharp and seams (bulk, as edge attributes).
+
+    The core names the border edges (few); each of Blender's edges is looked up among them by
+    binary search, so a million-quad mesh is marked in a fraction of a second.
+    """
     ne = len(me.edges)
     ev = np.empty(ne * 2, np.int64)
     me.edges.foreach_get("vertices", ev)
-    ev = np.sort(ev.reshape(-1, 2), axis=1)
-    q = mesh.quads
-    e = np.sort(np.stack([q, np.roll(q, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
-    face = np.repeat(np.arange(len(q)), 4)
+    ev = ev.reshape(-1, 2)
     n = np.int64(len(mesh.vertices))
-    key = e[:, 0] * n + e[:, 1]
-    order = np.argsort(key)
-    key, face = key[order], face[order]
-    uk, first, count = np.unique(key, return_index=True, return_counts=True)
-    border = count == 1
-    two = np.flatnonzero(count == 2)
-    border[two] = mesh.regions[face[first[two]]] != mesh.regions[face[first[two] + 1]]
-    flags = _member(ev[:, 0] * n + ev[:, 1], uk[border])
-    me.edges.foreach_set("use_edge_sharp", flags)
-    me.edges.foreach_set("use_seam", flags)
+    keys = np.minimum(ev[:, 0], ev[:, 1]) * n + np.maximum(ev[:, 0], ev[:, 1])
+    border = border_edges_of(mesh.quads, mesh.regions, mesh.boundary_edges)
+    flags = _member(keys, border[:, 0] * n + border[:, 1])
+    # The edge attributes, not the RNA flags: edges.foreach_set("use_seam") costs ~0.9 s per
+    # flag on a million quads, an attribute write ~1 ms. The seam attribute's name changed in
+    # Blender 5.0 (tests read use_seam back to check the right one was written).
+    for name in ("sharp_edge", SEAM_ATTRIBUTE):
+        attr = me.attributes.get(name) or me.attributes.new(name, "BOOLEAN", "EDGE")
+        attr.data.foreach_set("value", flags)
 
 
 def _member(keys: np.ndarray, sorted_keys: np.ndarray) -> np.ndarray:

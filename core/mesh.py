@@ -96,6 +96,37 @@ class QuadMesh:
         return cls(v, q, r, boundary_edges_of(q), float("nan"))
 
 
+def border_edges_of(quads: np.ndarray, regions: np.ndarray, boundary: np.ndarray) -> np.ndarray:
+    """``(b, 2)`` edges on a curve: the ``boundary`` edges and the edges between quads of
+    different regions, each once with its smaller vertex first, sorted.
+
+    Only edges whose two vertices both touch more than one region can separate regions, so
+    the pairing sort runs on those few edges, not on all of them.
+    """
+    b = np.sort(np.asarray(boundary, dtype=np.int64).reshape(-1, 2), axis=1)
+    if len(quads) and regions.min() != regions.max():
+        n = int(quads.max()) + 1
+        corner_region = np.repeat(regions, 4)
+        lo = np.full(n, np.iinfo(np.int64).max)
+        hi = np.full(n, np.iinfo(np.int64).min)
+        np.minimum.at(lo, quads.ravel(), corner_region)
+        np.maximum.at(hi, quads.ravel(), corner_region)
+        mixed = lo != hi
+        e = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2)
+        cand = mixed[e[:, 0]] & mixed[e[:, 1]]
+        e, r = np.sort(e[cand], axis=1).astype(np.int64), corner_region[cand]
+        key = e[:, 0] * n + e[:, 1]
+        o = np.lexsort((r, key))
+        key, r, e = key[o], r[o], e[o]
+        first = np.ones(len(key), bool)
+        first[1:] = key[1:] != key[:-1]
+        last = np.ones(len(key), bool)
+        last[:-1] = key[1:] != key[:-1]
+        differ = first & ~last & (r != np.roll(r, -1))  # two quads, two regions
+        b = np.concatenate([b, e[differ]])
+    return np.unique(b, axis=0) if len(b) else b
+
+
 def boundary_edges_of(quads: np.ndarray) -> np.ndarray:
     """Edges used by exactly one quad, ``(B, 2)``, oriented as in that quad."""
     e = np.stack([quads, np.roll(quads, -1, axis=1)], axis=2).reshape(-1, 2).astype(np.int64)
