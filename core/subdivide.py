@@ -20,9 +20,12 @@ third of the polygon's, section 3.3.1).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .cut import NONGRID, Polygons
+from .geometry import cross2
 
 
 def subdivide(
@@ -59,43 +62,84 @@ def subdivide(
     return quads, poly.face, centre_key, centre
 
 
-def _quad_score(v, m1, c, m0) -> np.ndarray:
-    """Angle score and edge ratio of quads ``[v, m1, c, m0]`` (all ``(k, 2)``).
+class _CentreScore:
+    """Scores the quads ``[v, m1, c, m0]`` of polygons for candidate centres ``c``.
 
-    The score is the worst ``min(θ, 180° − θ)`` over the corners: positive only for strictly
-    convex quads, 45 for a quad within [45°, 135°]. The ratio is shortest / longest edge.
+    Half-edges are sorted by polygon once; the corner at ``v`` and the two edges at ``v`` do
+    not depend on the centre and are computed once. ``__call__(c)`` takes one centre per
+    polygon (in ``faces`` order) and returns per polygon the worst ``|cos θ|`` over its quads'
+    corners (2 where a quad is not strictly convex; for convex quads it orders like the worst
+    ``min(θ, 180° − θ)``, without an arctangent) and the worst edge ratio.
     """
-    pts = np.stack([v, m1, c, m0], axis=1)
-    prev = np.roll(pts, 1, axis=1) - pts
-    nxt = np.roll(pts, -1, axis=1) - pts
-    cross = nxt[..., 0] * prev[..., 1] - nxt[..., 1] * prev[..., 0]
-    dot = np.einsum("kjd,kjd->kj", nxt, prev)
-    ang = np.degrees(np.arctan2(cross, dot))
-    ang = np.where(ang < 0, ang + 360.0, ang)
-    length = np.linalg.norm(nxt, axis=2)
-    ratio = length.min(axis=1) / np.maximum(length.max(axis=1), 1e-300)
-    return np.minimum(ang, 180.0 - ang).min(axis=1), ratio
+
+    def __init__(self, face, v, m1, m0):
+        o = np.argsort(face, kind="stable")
+        self.face, self.v, self.m1, self.m0 = face[o], v[o], m1[o], m0[o]
+        self.starts = np.flatnonzero(np.r_[True, self.face[1:] != self.face[:-1]])
+        self.faces = self.face[self.starts]
+        self.slot = np.searchsorted(self.faces, self.face)
+        self.a, la = _unit(self.v - self.m1)
+        self.b, lb = _unit(self.v - self.m0)
+        self.cos_v = np.abs(np.einsum("ij,ij->i", self.a, self.b))
+        self.convex_v = cross2(self.m1 - self.v, self.m0 - self.v) > 0
+        self.short, self.long = np.minimum(la, lb), np.maximum(la, lb)
+
+    def __call__(self, c):
+        cf = c[self.slot]
+        u1, l1 = _unit(cf - self.m1)
+        u0, l0 = _unit(cf - self.m0)
+        worst = np.maximum(
+            np.maximum(self.cos_v, np.abs(np.einsum("ij,ij->i", self.a, u1))),
+            np.maximum(
+                np.abs(np.einsum("ij,ij->i", u1, u0)), np.abs(np.einsum("ij,ij->i", u0, self.b))
+            ),
+        )
+        convex = (
+            self.convex_v
+            & (cross2(self.m1 - self.v, cf - self.m1) > 0)
+            & (cross2(cf - self.m1, self.m0 - cf) > 0)
+            & (cross2(self.m0 - cf, self.v - self.m0) > 0)
+        )
+        ratio = np.minimum(np.minimum(l1, l0), self.short) / np.maximum(
+            np.maximum(np.maximum(l1, l0), self.long), 1e-300
+        )
+        return (
+            np.maximum.reduceat(np.where(convex, worst, 2.0), self.starts),
+            np.minimum.reduceat(ratio, self.starts),
+        )
+
+    def subset(self, keep_faces):
+        """The scorer of the polygons ``keep_faces`` (a sorted subset of ``faces``) only."""
+        h = np.isin(self.face, keep_faces)
+        return _CentreScore(self.face[h], self.v[h], self.m1[h], self.m0[h])
+
+
+def _unit(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    length = np.hypot(d[:, 0], d[:, 1])
+    return d / np.maximum(length, 1e-300)[:, None], length
 
 
 def _best_centres(base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2))):
-    """Per polygon, the centre near ``base`` that maximises its quads' worst score.
+    """Per polygon, the centre near ``base`` that maximises its quads' worst angle score.
 
-    Candidates are grids of offsets around the current best, scaled by the polygon's size
-    (the mean distance from ``base`` to its vertices); every polygon is scored at once for each
-    candidate offset, so the loop runs over the few offsets only.
+    Only polygons with a quad outside [45°, 135°] at the vertex average are moved (the others
+    keep the paper's centre). Candidates are grids of offsets around the current best, scaled
+    by the polygon's size (the mean distance from ``base`` to its vertices); every polygon is
+    scored at once for each offset (``_CentreScore``), so the loop runs over the few offsets.
+    A centre may not buy a better angle with a sliver edge: it must keep at least half the
+    polygon's worst edge ratio at the vertex average.
     """
-    size = np.zeros(n_faces)
-    np.add.at(size, face, np.linalg.norm(v - base[face], axis=1))
-    size /= np.maximum(np.bincount(face, minlength=n_faces), 1)
-    best = base.copy()
-    best_score = np.full(n_faces, np.inf)
-    base_ratio = np.full(n_faces, np.inf)
-    score0, ratio0 = _quad_score(v, m1, best[face], m0)
-    np.minimum.at(best_score, face, score0)
-    np.minimum.at(base_ratio, face, ratio0)
-    # A centre may not buy a better angle with a sliver edge: it must keep at least half the
-    # polygon's worst edge ratio at the vertex average.
-    floor = 0.5 * base_ratio
+    score = _CentreScore(face, v, m1, m0)
+    worst, ratio = score(base[score.faces])
+    todo = worst > math.cos(math.radians(45.0)) + 1e-12
+    out = base.copy()
+    if not todo.any():
+        return out
+    faces = score.faces[todo]
+    score = score.subset(faces)
+    best, best_worst, floor = base[faces].copy(), worst[todo], 0.5 * ratio[todo]
+    size = np.add.reduceat(np.hypot(*(score.v - best[score.slot]).T), score.starts)
+    size /= np.diff(np.r_[score.starts, len(score.face)])
     for step, reach in rounds:
         centre = best.copy()
         for i in range(-reach, reach + 1):
@@ -103,12 +147,9 @@ def _best_centres(base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2)))
                 if i == 0 and j == 0:
                     continue
                 cand = centre + (step * size)[:, None] * np.array([i, j], dtype=np.float64)
-                sc, ra = _quad_score(v, m1, cand[face], m0)
-                score = np.full(n_faces, np.inf)
-                ratio = np.full(n_faces, np.inf)
-                np.minimum.at(score, face, sc)
-                np.minimum.at(ratio, face, ra)
-                better = (score > best_score + 1e-9) & (ratio >= floor)
+                w, r = score(cand)
+                better = (w < best_worst - 1e-12) & (r >= floor)
                 best[better] = cand[better]
-                best_score[better] = score[better]
-    return best
+                best_worst[better] = w[better]
+    out[faces] = best
+    return out
