@@ -34,7 +34,6 @@ two end nodes — so midpoint subdivision keyed by those nodes is conforming.
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -340,14 +339,16 @@ def cut(
         conflicts.append((NUMERIC, pts[pt_cell[:, 0] == np.iinfo(np.int64).min]))
         return _failed(conflicts, retry)
     kept_nodes = np.flatnonzero(node_kept)
-    for xy, c in zip(
-        np.concatenate([node_xy[kept_nodes], pts]),
-        np.concatenate([node_cell[kept_nodes], pt_cell]),
-    ):
-        quad = [corner_xy(c[None, :] + o)[0] for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
-        dside = min(_point_line_distance(xy, quad[k], quad[(k + 1) % 4]) for k in range(4))
-        if dside < tol.MIN_FEATURE_CLEARANCE * s:
-            conflicts.append((CROWDED_FEATURE, xy[None, :]))
+    star_xy = np.concatenate([node_xy[kept_nodes], pts])
+    star_cell = np.concatenate([node_cell[kept_nodes], pt_cell])
+    if len(star_xy):
+        quad = [corner_xy(star_cell + o) for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
+        dside = np.min(
+            [_point_line_distance(star_xy, quad[k], quad[(k + 1) % 4]) for k in range(4)], axis=0
+        )
+        close = dside < tol.MIN_FEATURE_CLEARANCE * s
+        if close.any():
+            conflicts.append((CROWDED_FEATURE, star_xy[close]))
 
     if conflicts:
         return _failed(conflicts, retry)
@@ -721,22 +722,18 @@ def _spokes(
     cand = _spoke_candidates(
         np.unique(w_star[wide]), star_xy, star_cell, ch, crossed, side_key, a_xy, b_xy
     )
-    chosen = []  # (candidate index, region)
-    failed = []
-    for w in np.flatnonzero(wide).tolist():
-        st = int(w_star[w])
-        pick = _best_spokes(cand, st, star_xy[st], w_from[w], width[w], w_a[w], w_b[w])
-        if pick is None:
-            if strict[st]:
-                failed.append(st)
-            continue
-        chosen.extend((k, int(w_region[w])) for k in pick)
-    if failed:
-        return [(CROWDED_FEATURE, star_xy[failed])]
-    if not chosen:
+    wi = np.flatnonzero(wide)
+    picks, found = _choose_spokes(
+        cand, w_star[wi], star_xy, w_from[wi], width[wi], w_a[wi], w_b[wi]
+    )
+    failed = w_star[wi][~found & strict[w_star[wi]]]
+    if len(failed):
+        return [(CROWDED_FEATURE, star_xy[np.unique(failed)])]
+    taken = (picks >= 0) & found[:, None]
+    if not taken.any():
         return empty
-    idx = np.asarray([k for k, _ in chosen], dtype=np.int64)
-    reg = np.asarray([r for _, r in chosen], dtype=np.int64)
+    idx = picks[taken]
+    reg = np.broadcast_to(w_region[wi][:, None], picks.shape)[taken]
     reg = np.where(reg >= 0, reg, UNKNOWN)
     star = cand["star"][idx]
     corner = cand["corner"][idx]
@@ -795,7 +792,7 @@ def _spoke_candidates(stars, star_xy, star_cell, ch, crossed, side_key, a_xy, b_
     )
     F = star_xy[stars]
 
-    # A corner spoke is scored with the polygons it bounds (_best_spokes); a side spoke also by
+    # A corner spoke is scored with the polygons it bounds (_choose_spokes); a side spoke also by
     # the bulge it makes in the cell across.
     corner_score = np.full(C.shape[:2], 90.0)
     # Side spokes: the projection on each side, in its middle part, pulled towards the star.
@@ -872,61 +869,140 @@ def _spoke_candidates(stars, star_xy, star_cell, ch, crossed, side_key, a_xy, b_
     return out
 
 
-def _best_spokes(cand, star: int, F, start: float, width: float, end_a, end_b):
-    """Indices (into ``cand``) of the spokes that best split the wedge of ``star`` (at ``F``)
-    from direction ``start`` over ``width`` degrees, between the chords ending at ``end_a``
-    and ``end_b`` (NaN: no chords, all round); None if no choice leaves every part within
-    ``MAX_FEATURE_WEDGE``.
+def _choose_spokes(cand, w_star, star_xy, start, width, end_a, end_b, chunk=1024):
+    """The best spokes for every wedge: ``(w, 4)`` chosen candidate indices (−1 pad) and
+    ``(w,)`` whether a choice exists.
 
-    Each choice is scored by the polygons it makes in the star's cell — the star, the ends of
-    two consecutive rays and the cell corners between them — by their worst corner, and by
-    the bulge each side spoke makes in the cell across.
+    A wedge of star ``w_star`` from direction ``start`` over ``width`` degrees lies between the
+    chords ending at ``end_a`` and ``end_b`` (``start`` NaN: no chords, all round). Every set of
+    one to three of the star's candidates inside the wedge (three or four all round) is scored
+    by the polygons it makes in the star's cell — the star, the ends of two consecutive rays and
+    the cell corners between them — by their worst corner's min(angle, 180° − angle), and by the
+    candidates' own scores (the bulge of a side spoke); a part wider than ``MAX_FEATURE_WEDGE``
+    rules a set out (the convex split would undo it). The best set wins, the smaller on a tie.
+    Vectorised over wedges (in chunks, to bound memory) and over the sets.
     """
-    lo, hi = int(cand["first"][star]), int(cand["last"][star])
-    theta, score, ends = cand["theta"][lo:hi], cand["score"][lo:hi], cand["end"][lo:hi]
-    corners = cand["cell_corners"][star]
+    n_w = len(w_star)
+    picks = np.full((n_w, 4), -1, np.int64)
+    found = np.zeros(n_w, bool)
     bare = np.isnan(start)
-    base = 0.0 if bare else start
-    rel = (theta - base) % 360.0
-    inside = np.ones(len(rel), bool) if bare else (rel > 1e-6) & (rel < width - 1e-6)
-    c_rel = (np.degrees(np.arctan2(*(corners - F).T[::-1])) - base) % 360.0
-    idx = np.flatnonzero(inside)
-    best, best_key = None, None
-    for size in (3, 4) if bare else (1, 2, 3):
-        for combo in itertools.combinations(idx.tolist(), size):
-            combo = sorted(combo, key=lambda k: rel[k])
-            r = [rel[k] for k in combo]
-            e = [ends[k] for k in combo]
-            if bare:
-                rays = list(zip(r, e))
-                rays = rays + [(r[0] + 360.0, e[0])]
-            else:
-                rays = [(0.0, end_a), *zip(r, e), (width, end_b)]
-            worst = float(score[combo].min())
-            ok = True
-            for (r0, e0), (r1, e1) in zip(rays[:-1], rays[1:]):
-                # A part wider than MAX_FEATURE_WEDGE would be split again below.
-                if r1 - r0 > tol.MAX_FEATURE_WEDGE:
-                    ok = False
-                    break
-                between = [
-                    corners[q]
-                    for q in np.argsort((c_rel - r0) % 360.0)
-                    if 1e-6 < (c_rel[q] - r0) % 360.0 < r1 - r0 - 1e-6
-                ]
-                worst = min(worst, _worst_corner(np.array([F, e0, *between, e1])))
-            if not ok:
-                continue
-            key = (round(worst, 6), -size)
-            if best_key is None or key > best_key:
-                best, best_key = [lo + k for k in combo], key
-    return best
+    for group, tables in ((~bare, _COMBOS_WEDGE), (bare, _COMBOS_ALL_ROUND)):
+        for lo in range(0, int(group.sum()), chunk):
+            w = np.flatnonzero(group)[lo : lo + chunk]
+            p, f = _choose_in(
+                cand, w_star[w], star_xy, start[w], width[w], end_a[w], end_b[w], tables
+            )
+            picks[w, : p.shape[1]] = p
+            found[w] = f
+    return picks, found
 
 
-def _worst_corner(poly: np.ndarray) -> float:
-    """The smallest min(angle, 180° − angle) of a polygon's corners (any orientation)."""
-    prev, nxt = np.roll(poly, 1, axis=0), np.roll(poly, -1, axis=0)
-    return float(_deviation(_unsigned_angle(prev - poly, nxt - poly)).min())
+def _combo_table(sizes, n=8):
+    rows = [c for k in sizes for c in itertools.combinations(range(n), k)]
+    k_max = max(sizes)
+    table = np.full((len(rows), k_max), -1, np.int64)
+    for i, c in enumerate(rows):
+        table[i, : len(c)] = c
+    return table
+
+
+_COMBOS_WEDGE = _combo_table((1, 2, 3))
+#: Angles standing for a candidate outside the wedge, and for an unused slot of a set (sorted
+#: last); finite, so the arithmetic on the padded arrays stays finite.
+_ABSENT, _PAD = 1e6, 2e6
+_COMBOS_ALL_ROUND = _combo_table((3, 4))
+
+
+def _choose_in(cand, st, star_xy, start, width, end_a, end_b, table):
+    n, (m, k) = len(st), table.shape
+    bare = np.isnan(start[0]) if n else False
+    base = np.where(np.isnan(start), 0.0, start)
+    # The star's candidates (at most eight), padded.
+    first, count = cand["first"][st], cand["last"][st] - cand["first"][st]
+    slot = first[:, None] + np.arange(8)[None, :]
+    has = np.arange(8)[None, :] < count[:, None]
+    slot = np.where(has, slot, 0)
+    rel = (cand["theta"][slot] - base[:, None]) % 360.0
+    if not bare:
+        has &= (rel > 1e-6) & (rel < width[:, None] - 1e-6)
+    rel = np.where(has, rel, _ABSENT)
+    F = star_xy[st]
+    corners = cand["cell_corners"][st]  # (n, 4, 2)
+    c_rel = (
+        np.degrees(np.arctan2(*(corners - F[:, None, :]).transpose(2, 0, 1)[::-1])) - base[:, None]
+    ) % 360.0
+    # Each combination: its candidates' angles, sorted, and their ends.
+    used = table >= 0
+    t_idx = np.where(used, table, 0)
+    r = np.where(used[None], rel[:, t_idx], _PAD)  # (n, m, k)
+    ok = ~np.any(r == _ABSENT, axis=2)
+    score = np.where(used[None], cand["score"][slot][:, t_idx], np.inf).min(axis=2)
+    o = np.argsort(r, axis=2)
+    r = np.take_along_axis(r, o, axis=2)
+    chosen = np.take_along_axis(np.broadcast_to(t_idx, (n, m, k)), o, axis=2)
+    ends = cand["end"][slot][np.arange(n)[:, None, None], chosen]  # (n, m, k, 2)
+    pad = r == _PAD
+    if bare:
+        ends = np.where(pad[..., None], ends[:, :, :1], ends)  # a pad closes the turn
+        wrap = r[:, :, :1] + 360.0
+        rays = np.concatenate([np.where(pad, wrap, r), wrap], axis=2)
+        ray_end = np.concatenate([ends, ends[:, :, :1]], axis=2)
+    else:
+        far = np.broadcast_to(end_b[:, None, None, :], ends.shape)
+        ends = np.where(pad[..., None], far, ends)  # a pad ends at the wedge's far chord
+        w_ = np.broadcast_to(width[:, None, None], (n, m, 1))
+        rays = np.concatenate([np.zeros((n, m, 1)), np.where(pad, w_, r), w_], axis=2)
+        ray_end = np.concatenate(
+            [np.broadcast_to(end_a[:, None, None, :], (n, m, 1, 2)), ends, far[:, :, :1]], axis=2
+        )
+    r0, r1 = rays[:, :, :-1], rays[:, :, 1:]
+    part = r1 - r0
+    real = part > 1e-9
+    ok &= ~np.any(real & (part > tol.MAX_FEATURE_WEDGE), axis=2)
+    # The polygon of each part: the star, the first ray's end, the cell corners between, the
+    # second ray's end (slots 0, 1, 2-5, 6), compacted by "previous/next present" links.
+    e0, e1 = ray_end[:, :, :-1], ray_end[:, :, 1:]
+    key = (c_rel[:, None, None, :] - r0[..., None]) % 360.0  # (n, m, p, 4)
+    inside = (key > 1e-6) & (key < part[..., None] - 1e-6)
+    co = np.argsort(np.where(inside, key, np.inf), axis=3)
+    inside = np.take_along_axis(inside, co, axis=3)
+    cxy = corners[np.arange(n)[:, None, None, None], co]  # (n, m, p, 4, 2)
+    shape = part.shape
+    pts = np.concatenate(
+        [
+            np.broadcast_to(F[:, None, None, None, :], shape + (1, 2)),
+            e0[..., None, :],
+            cxy,
+            e1[..., None, :],
+        ],
+        axis=3,
+    )
+    present = np.concatenate(
+        [np.ones(shape + (2,), bool), inside, np.ones(shape + (1,), bool)], axis=3
+    )
+    prev = np.zeros(shape + (7,), np.int64)
+    nxt = np.zeros(shape + (7,), np.int64)
+    last = np.full(shape, 6)
+    for j in range(7):
+        prev[..., j] = last
+        last = np.where(present[..., j], j, last)
+    following = np.zeros(shape, np.int64)
+    for j in range(6, -1, -1):
+        nxt[..., j] = following
+        following = np.where(present[..., j], j, following)
+    here = pts
+    pv = np.take_along_axis(pts, prev[..., None].repeat(2, axis=-1), axis=3)
+    nx = np.take_along_axis(pts, nxt[..., None].repeat(2, axis=-1), axis=3)
+    dev = _deviation(_unsigned_angle(pv - here, nx - here))
+    worst_part = np.where(present, dev, np.inf).min(axis=3)
+    worst = np.minimum(np.where(real, worst_part, np.inf).min(axis=2), score)
+    worst = np.where(ok, worst, -np.inf)
+    size = used.sum(axis=1)
+    key = np.round(worst, 6) - 1e-8 * size[None, :]
+    best = np.argmax(key, axis=1)
+    found = np.isfinite(worst[np.arange(n), best])
+    pick = np.where(used[best], first[:, None] + table[best], -1)
+    return pick, found
 
 
 def _unsigned_angle(u, v) -> np.ndarray:
@@ -1145,7 +1221,9 @@ def _chord_midpoints_on_curve(
     first = loop_first_seg[loop[ch_a]]
     count = seg_counts[loop[ch_a]]
     lo = np.floor(param[ch_a]).astype(np.int64)
-    hi = np.floor(param[ch_b]).astype(np.int64)
+    # The last segment of the piece: the one ending at the chord's end (a node at a vertex
+    # ends the segment before it; on an open chain there is no segment after its last vertex).
+    hi = np.ceil(param[ch_b]).astype(np.int64) - 1
     span = hi - lo + 1
     span = np.where(param[ch_b] <= param[ch_a], span + count, span)
     owner, sid = _expand(lo, span, first, count)
@@ -1168,9 +1246,9 @@ def _cycle_labels(nxt: np.ndarray) -> np.ndarray:
     return lab
 
 
-def _point_line_distance(p, a, b) -> float:
-    e = b - a
-    return float(abs(e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])) / math.hypot(*e))
+def _point_line_distance(p, a, b) -> np.ndarray:
+    """Distances ``(k,)`` of points ``p`` from the lines through ``a`` and ``b`` (all ``(k, 2)``)."""
+    return np.abs(cross2(b - a, p - a)) / np.hypot(*(b - a).T)
 
 
 def _twins(blocks: list[int]) -> np.ndarray:

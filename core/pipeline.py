@@ -310,27 +310,47 @@ class _Curves:
         """
         sharp = (self.turn > sharp_angle) | self.forced
         keep = sharp.copy()
-        for i in range(len(self.closed)):
-            idx = np.flatnonzero(sharp & (self.vchain == i))
-            if len(idx) < 2:
-                continue
-            c = self.xy[self.vchain == i]
-            base = np.flatnonzero(self.vchain == i)[0]
-            arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
-            total = arc[-1] + (np.linalg.norm(c[0] - c[-1]) if self.closed[i] else np.inf)
-            local = idx - base
-            gap = np.diff(np.concatenate([arc[local], [arc[local[0]] + total]]))
-            new_run = gap >= tol.FEATURE_MERGE * s  # the gap after each sharp vertex
-            run = np.concatenate([[0], np.cumsum(new_run[:-1])])
-            if not new_run[-1]:
-                run[run == run[-1]] = 0  # the last run wraps into the first
-            order = np.lexsort((-self.turn[idx], run))
-            first = np.ones(len(order), bool)
-            first[1:] = run[order][1:] != run[order][:-1]
-            drop = np.ones(len(idx), bool)
-            drop[order[first]] = False
-            drop &= (self.junction[idx] < 0) & ~self.forced[idx]  # junctions stay
-            keep[idx[drop]] = False
+        idx = np.flatnonzero(sharp)  # sorted by chain, then along it
+        if len(idx) < 2:
+            return keep
+        # Arc length of every vertex along its chain, and each chain's total length (closed
+        # chains include the closing segment).
+        step = np.zeros(len(self.xy))
+        same = self.vchain[1:] == self.vchain[:-1]
+        step[1:] = np.where(same, np.linalg.norm(np.diff(self.xy, axis=0), axis=1), 0.0)
+        arc = np.cumsum(step)
+        first_v = np.searchsorted(self.vchain, np.arange(len(self.closed)))
+        arc -= arc[first_v[self.vchain]]
+        last_v = np.r_[first_v[1:], len(self.xy)] - 1
+        closing = np.linalg.norm(self.xy[last_v] - self.xy[first_v], axis=1)
+        total = arc[last_v] + np.where(self.closed, closing, np.inf)
+        ch = self.vchain[idx]
+        nxt = np.r_[idx[1:], -1]
+        last_in_chain = np.r_[ch[1:] != ch[:-1], True]
+        first_in_chain = np.r_[True, ch[1:] != ch[:-1]]
+        wrap_to = idx[first_in_chain][np.cumsum(first_in_chain) - 1]
+        gap = np.where(
+            last_in_chain,
+            arc[wrap_to] + total[ch] - arc[idx],
+            arc[np.maximum(nxt, 0)] - arc[idx],
+        )
+        new_run = gap >= tol.FEATURE_MERGE * s  # the gap after each sharp vertex
+        # Run number within the chain: how many run breaks come before each sharp vertex.
+        before = np.r_[0, np.cumsum(new_run)[:-1]]
+        run = before - before[first_in_chain][np.cumsum(first_in_chain) - 1]
+        # On a closed chain whose last gap is short, the last run continues into the first.
+        chain_last = np.flatnonzero(last_in_chain)
+        wraps = ~new_run[chain_last] & self.closed[ch[chain_last]]
+        last_run = np.full(len(self.closed), -1)
+        last_run[ch[chain_last[wraps]]] = run[chain_last[wraps]]
+        run = np.where(run == last_run[ch], 0, run)
+        order = np.lexsort((-self.turn[idx], run, ch))
+        head = np.ones(len(order), bool)
+        head[1:] = (run[order][1:] != run[order][:-1]) | (ch[order][1:] != ch[order][:-1])
+        drop = np.ones(len(idx), bool)
+        drop[order[head]] = False
+        drop &= (self.junction[idx] < 0) & ~self.forced[idx]  # junctions stay
+        keep[idx[drop]] = False
         return keep
 
     def guides(self, feature: np.ndarray, s: float, delta: float):

@@ -165,3 +165,13 @@ def test_figure_eight(size):
     lobes = [quad_areas(m)[m.regions == r].sum() for r in (0, 1)]
     assert lobes[0] == pytest.approx(lobes[1], rel=1e-3)
     assert sum(lobes) == pytest.approx(1.0, rel=0.01)  # the lemniscate of a = 1 encloses 1
+
+
+def test_thin_lobe_at_a_self_crossing():
+    """Found by fuzzing: a chord ending at a junction at the end of an open chain searched one
+    segment past the chain's end for its midpoint on the curve, wrapped to the chain's first
+    segment and put the midpoint on another chord (a T-junction)."""
+    outline = np.array([[1.0, 0.25], [0.65625, 0.8125], [0.78125, 0.625], [0.0, 0.0]])
+    box = square(1.5, (-0.25, -0.25))
+    stub = Curve(np.array([[0.0, 0.0], [0.0, 0.125]]), closed=False)
+    meshed([box, outline, stub], 0.1)
