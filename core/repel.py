@@ -270,8 +270,11 @@ def clear_features(
     an end may travel at most ``1.5 δ`` from its lattice point in all and must keep
     ``MIN_CORNER_CLEARANCE_AT_FEATURE`` from the curves. Where the sides cannot be pushed, the
     vertex is so close to a side that the chord through the nearby crossing passes close to it:
-    it is *demoted* to a smooth vertex (the cut then checks that chord's deviation). This is a
-    loop over the sharp vertices, which are few.
+    it is *demoted* to a smooth vertex (the cut then checks that chord's deviation).
+
+    Vectorised over the vertices, side by side (a corner moved for one side is where the next
+    side starts). Each vertex is cleared against the repelled grid; where two vertices move one
+    corner, the later vertex's move is kept.
 
     Returns the moved corners and a ``(f,) bool`` mask of demoted features.
     """
@@ -279,72 +282,78 @@ def clear_features(
 
     s = grid.size
     want = 0.5 * delta * s
-    pos = dict(zip(moved.keys.tolist(), map(tuple, moved.xy)))
+    f = len(features)
+    demoted = np.zeros(f, bool)
+    if f == 0:
+        return moved, demoted
+    order = np.argsort(moved.keys)
+    mkeys, mxy = moved.keys[order], moved.xy[order]
 
-    def corner(i, j):
-        k = int(pack(np.int64(i), np.int64(j)))
-        if k in pos:
-            return np.array(pos[k])
-        return grid.xy(np.array([i]), np.array([j]))[0]
+    def corner_xy(c):
+        xy = grid.xy(c[:, 0], c[:, 1])
+        if len(mkeys):
+            k = pack(c[:, 0], c[:, 1])
+            pos = np.minimum(np.searchsorted(mkeys, k), len(mkeys) - 1)
+            hit = mkeys[pos] == k
+            xy[hit] = mxy[pos[hit]]
+        return xy
 
-    conflicts = [moved.conflicts]
-    demoted = np.zeros(len(features), bool)
-    for fi, v in enumerate(features):
-        ci, cj = grid.cell_of(v[None, :])[0]
-        cell = None
-        for di in (0, -1, 1):
-            for dj in (0, -1, 1):
-                quad = [
-                    corner(ci + di + a, cj + dj + b) for a, b in ((0, 0), (1, 0), (1, 1), (0, 1))
-                ]
-                if _in_convex(v, quad):
-                    cell = (ci + di, cj + dj, quad)
-                    break
-            if cell is not None:
-                break
-        if cell is None:
-            conflicts.append(v[None, :])
-            continue
-        i0, j0, quad = cell
-        lattice = [(i0, j0), (i0 + 1, j0), (i0 + 1, j0 + 1), (i0, j0 + 1)]
-        updates = {}
-        for k in range(4):
-            a, b = quad[k], quad[(k + 1) % 4]
-            e = b - a
-            n = np.array([e[1], -e[0]]) / np.hypot(*e)  # outward normal of a CCW quad
-            dist = float(np.dot(v - a, -n))
-            if dist >= want:
-                continue
-            shift = (want - dist) * n
-            for end in (k, (k + 1) % 4):
-                li, lj = lattice[end]
-                new = quad[end] + shift
-                base = grid.xy(np.array([li]), np.array([lj]))[0]
-                clear = _clearance(tree, new[None, :])[0]
-                if (
-                    np.abs(new - base).max() > 1.5 * delta * s
-                    or clear < tol.MIN_CORNER_CLEARANCE_AT_FEATURE * s
-                ):
-                    demoted[fi] = True
-                    break
-                quad[end] = new
-                updates[int(pack(np.int64(li), np.int64(lj)))] = tuple(new)
-            if demoted[fi]:
-                break
-        if not demoted[fi]:
-            pos.update(updates)
-    keys = np.array(list(pos.keys()), dtype=np.int64)
-    xy = np.array(list(pos.values()), dtype=np.float64).reshape(-1, 2)
-    moved_out = Repelled(keys=keys, xy=xy, conflicts=np.concatenate(conflicts).reshape(-1, 2))
-    return moved_out, demoted
-
-
-def _in_convex(p, quad) -> bool:
+    offsets = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
+    base = grid.cell_of(features)
+    cell = np.zeros((f, 2), np.int64)
+    found = np.zeros(f, bool)
+    for di in (0, -1, 1):
+        for dj in (0, -1, 1):
+            c = base + [di, dj]
+            quad = np.stack([corner_xy(c + o) for o in offsets], axis=1)
+            e = np.roll(quad, -1, axis=1) - quad
+            inside = np.all(
+                e[..., 0] * (features[:, None, 1] - quad[..., 1])
+                - e[..., 1] * (features[:, None, 0] - quad[..., 0])
+                >= 0,
+                axis=1,
+            )
+            hit = inside & ~found
+            cell[hit] = c[hit]
+            found |= hit
+    lattice = cell[:, None, :] + offsets[None, :, :]  # (f, 4, 2)
+    quad = np.stack([corner_xy(lattice[:, k]) for k in range(4)], axis=1)
+    lattice_xy = grid.xy(lattice[..., 0].ravel(), lattice[..., 1].ravel()).reshape(f, 4, 2)
+    pushed = np.zeros((f, 4), bool)
     for k in range(4):
-        a, b = quad[k], quad[(k + 1) % 4]
-        if (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) < 0:
-            return False
-    return True
+        a, b = quad[:, k], quad[:, (k + 1) % 4]
+        e = b - a
+        n = np.column_stack([e[:, 1], -e[:, 0]]) / np.hypot(e[:, 0], e[:, 1])[:, None]
+        dist = -np.einsum("ij,ij->i", features - a, n)  # inward distance (outward normal n)
+        need = found & ~demoted & (dist < want)
+        shift = (want - dist)[:, None] * n
+        for end in (k, (k + 1) % 4):
+            idx = np.flatnonzero(need)
+            if len(idx) == 0:
+                break
+            new = quad[idx, end] + shift[idx]
+            bad = (np.abs(new - lattice_xy[idx, end]).max(axis=1) > 1.5 * delta * s) | (
+                _clearance(tree, new) < tol.MIN_CORNER_CLEARANCE_AT_FEATURE * s
+            )
+            demoted[idx[bad]] = True
+            need[idx[bad]] = False
+            good = idx[~bad]
+            quad[good, end] = new[~bad]
+            pushed[good, end] = True
+    commit = pushed & ~demoted[:, None]
+    fi, ci = np.nonzero(commit)
+    new_keys = pack(lattice[fi, ci, 0], lattice[fi, ci, 1])
+    new_xy = quad[fi, ci]
+    # The later vertex's move of a shared corner wins (the last occurrence of each key).
+    last = len(new_keys) - 1 - np.unique(new_keys[::-1], return_index=True)[1]
+    new_keys, new_xy = new_keys[last], new_xy[last]
+    keep = ~np.isin(moved.keys, new_keys)
+    moved_out = Repelled(
+        keys=np.concatenate([moved.keys[keep], new_keys]),
+        xy=np.concatenate([moved.xy[keep], new_xy]),
+        conflicts=np.concatenate([moved.conflicts, features[~found]]).reshape(-1, 2),
+    )
+    return moved_out, demoted
 
 
 def tilt_moves(crossings: dict, grid, moved: Repelled, target_deg: float, max_move: float):
