@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import bpy
 import numpy as np
+import shapely
 
 from .core import Curve, Domain, InvalidDomainError
 from .core.mesh import border_edges_of
@@ -149,39 +150,19 @@ def _mesh_loops(me) -> list:
             "open chains, each vertex on at most two edges; split it there into separate "
             "chains (Edge > Rip, or separate objects)"
         )
-    neighbours = {}
-    for a, b in chosen.tolist():
-        neighbours.setdefault(a, []).append(b)
-        neighbours.setdefault(b, []).append(a)
-    loops, seen = [], set()
-    for start in neighbours:
-        if start in seen:
-            continue
-        # Walk from an end if the chain is open, so the whole chain is one curve.
-        ends = [v for v in _component(neighbours, start) if len(neighbours[v]) == 1]
-        first = ends[0] if ends else start
-        chain, prev, cur = [first], None, first
-        seen.add(first)
-        while True:
-            nxt = [w for w in neighbours[cur] if w != prev and w not in seen]
-            if not nxt:
-                break
-            prev, cur = cur, nxt[0]
-            chain.append(cur)
-            seen.add(cur)
-        loops.append((co[chain], not ends))
+    # Chain the edges with GEOS's line merge on vertex *indices* (vertex i at (i, 0)): it
+    # joins edges at vertices of degree two, vectorised, and a chain that comes back to its
+    # start is a loop. Indices, not positions, so coincident vertices stay apart.
+    lines = shapely.linestrings(
+        np.stack([chosen.astype(np.float64), np.zeros(chosen.shape)], axis=2)
+    )
+    merged = shapely.get_parts(shapely.line_merge(shapely.multilinestrings(lines)))
+    loops = []
+    for line in merged:
+        idx = shapely.get_coordinates(line)[:, 0].astype(np.int64)
+        closed = len(idx) > 2 and idx[0] == idx[-1]
+        loops.append((co[idx[:-1] if closed else idx], bool(closed)))
     return loops
-
-
-def _component(neighbours, start):
-    stack, comp = [start], {start}
-    while stack:
-        v = stack.pop()
-        for w in neighbours[v]:
-            if w not in comp:
-                comp.add(w)
-                stack.append(w)
-    return comp
 
 
 def _planar(loops, ob, points=None) -> Outline:

@@ -164,6 +164,30 @@ def test_loose_vertices_of_an_edge_loop_are_mesh_vertices(scene):
         assert np.abs(co - p).max(axis=1).min() < 1e-6
 
 
+def test_open_edge_chain_inside_an_edge_loop_is_carried(scene):
+    bpy.ops.mesh.primitive_circle_add(vertices=64, radius=1.0, fill_type="NOTHING")
+    ring = bpy.context.active_object
+    me = ring.data
+    n0, e0 = len(me.vertices), len(me.edges)
+    chain = [(-0.5, -0.2, 0.0), (0.0, 0.1, 0.0), (0.45, 0.05, 0.0)]
+    me.vertices.add(3)
+    me.edges.add(2)
+    for k, p in enumerate(chain):
+        me.vertices[n0 + k].co = p
+    me.edges[e0].vertices = (n0, n0 + 1)
+    me.edges[e0 + 1].vertices = (n0 + 1, n0 + 2)
+    me.update()
+    mesh, q = expected(ring, 0.1)
+    assert fill(size=0.1) == {"FINISHED"}
+    new = bpy.context.active_object
+    assert len(new.data.polygons) == mesh.n_quads
+    co = np.empty(len(new.data.vertices) * 3)
+    new.data.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    for p in chain:  # the ends and the kink are kept vertices
+        assert np.abs(co - p).max(axis=1).min() < 1e-6
+
+
 def test_rotated_and_scaled_curve(scene):
     bpy.ops.curve.primitive_bezier_circle_add(radius=1.0)
     ob = bpy.context.active_object
