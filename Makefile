@@ -66,9 +66,13 @@ $(BENCH_STAMP): requirements-bench.txt $(STAMP)
 	@rm -f $(VENV)/.bench-*
 	@touch $@
 
+# A Gmsh run that does not finish in BENCH_TIMEOUT seconds is skipped (and listed as such):
+# its quasi-structured mode, and its frontal mode on the lake, can run for hours.
+BENCH_TIMEOUT ?= 300
+
 .PHONY: bench
 bench: $(BENCH_STAMP) ## QuadMesh against Gmsh at ~4k/150k/1M quads; writes docs/benchmarks.md
-	$(PY) tools/bench.py
+	$(PY) tools/bench.py --timeout $(BENCH_TIMEOUT)
 	$(PY) tools/build_extension.py > /dev/null
 	$(PY) tools/bench_blender.py
 
