@@ -80,25 +80,21 @@ def build(loops, opens, fill: str, extent: float) -> Arrangement:
     end_id = end_id.ravel()
 
     ftree = shapely.STRtree(faces) if faces else None
+    side_l, side_r, mid = _sides(pieces, ftree, region_of_face, extent)
     eps = tol.DUPLICATE_POINT * extent
-    chains, closed, left, right = [], [], [], []
-    for k, c in enumerate(pieces):
-        ring = len(c) > 3 and np.array_equal(c[0], c[-1])
-        # A ring whose closing point other pieces also end at passes through a junction: it is
-        # an open chain from that junction back to it (the lobes of a figure-eight, squares
-        # touching at a corner).
-        through_junction = ring and end_count[end_id[2 * k]] > 2
-        side_l, side_r, mid = _sides(c, ftree, region_of_face, extent)
-        on_loop = not opens or bool(shapely.dwithin(loop_noded, shapely.Point(*mid), eps))
-        if on_loop and side_l == side_r:
-            continue  # both sides unmeshed (or the same region): nothing to carry
-        if not on_loop and side_l < 0 and side_r < 0:
-            continue  # a hanging curve's piece outside every region
-        closed_chain = ring and not through_junction
-        chains.append(c[:-1] if closed_chain else c)
-        closed.append(closed_chain)
-        left.append(side_l)
-        right.append(side_r)
+    if opens:
+        on_loop = shapely.dwithin(loop_noded, shapely.points(mid), eps)
+    else:
+        on_loop = np.ones(len(pieces), bool)
+    ring = np.array([len(c) > 3 and np.array_equal(c[0], c[-1]) for c in pieces], dtype=bool)
+    # A ring whose closing point other pieces also end at passes through a junction: it is an
+    # open chain from that junction back to it (the lobes of a figure-eight, squares touching
+    # at a corner).
+    through_junction = ring & (end_count[end_id[0::2]] > 2)
+    keep = np.where(on_loop, side_l != side_r, (side_l >= 0) | (side_r >= 0))
+    closed_chain = ring & ~through_junction
+    chains = [c[:-1] if cl else c for c, cl, k in zip(pieces, closed_chain, keep) if k]
+    closed, left, right = closed_chain[keep], side_l[keep], side_r[keep]
     return Arrangement(
         chains=tuple(chains),
         closed=np.asarray(closed, dtype=bool),
@@ -140,17 +136,23 @@ def _meshed_faces(faces, loops, fill: str) -> np.ndarray:
     return inside_count % 2 == 1 if fill == "evenodd" else inside_count >= 1
 
 
-def _sides(c: np.ndarray, ftree, region_of_face, extent: float) -> tuple[int, int, np.ndarray]:
-    """Regions just left and right of the longest segment of polyline ``c``, and its middle."""
-    seg = np.diff(c, axis=0)
-    k = int(np.argmax(np.einsum("ij,ij->i", seg, seg)))
-    mid = c[k] + 0.5 * seg[k]
-    length = float(np.hypot(*seg[k]))
-    normal = np.array([-seg[k][1], seg[k][0]]) / length
-    eps = min(1e-7 * extent, 1e-3 * length)
+def _sides(pieces, ftree, region_of_face, extent: float):
+    """Regions just left and right of the longest segment of each polyline, and its middle:
+    ``(c,)`` left ids, ``(c,)`` right ids (−1 outside every face), ``(c, 2)`` middles."""
+    n = len(pieces)
+    mid, normal, length = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n)
+    for i, c in enumerate(pieces):  # one small argmax per chain
+        seg = np.diff(c, axis=0)
+        k = int(np.argmax(np.einsum("ij,ij->i", seg, seg)))
+        mid[i] = c[k] + 0.5 * seg[k]
+        length[i] = float(np.hypot(*seg[k]))
+        normal[i] = np.array([-seg[k][1], seg[k][0]]) / length[i]
+    eps = np.minimum(1e-7 * extent, 1e-3 * length)[:, None]
     out = []
     for sign in (1.0, -1.0):
-        p = shapely.Point(*(mid + sign * eps * normal))
-        hit = ftree.query(p, predicate="within") if ftree is not None else []
-        out.append(int(region_of_face[hit[0]]) if len(hit) else -1)
+        side = np.full(n, -1, np.int64)
+        if ftree is not None and n:
+            pi, fj = ftree.query(shapely.points(mid + sign * eps * normal), predicate="within")
+            side[pi] = region_of_face[fj]
+        out.append(side)
     return out[0], out[1], mid

@@ -124,7 +124,11 @@ def border_edges_of(quads: np.ndarray, regions: np.ndarray, boundary: np.ndarray
         last[:-1] = key[1:] != key[:-1]
         differ = first & ~last & (r != np.roll(r, -1))  # two quads, two regions
         b = np.concatenate([b, e[differ]])
-    return np.unique(b, axis=0) if len(b) else b
+    if len(b) == 0:
+        return b
+    n = np.int64(b.max()) + 1
+    key = np.unique(b[:, 0] * n + b[:, 1])  # row-wise np.unique(axis=0) is several times slower
+    return np.column_stack([key // n, key % n])
 
 
 def boundary_edges_of(quads: np.ndarray) -> np.ndarray:

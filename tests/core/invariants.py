@@ -40,7 +40,8 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
       chord tolerance); the boundary is a set of closed loops; region borders lie on the curves;
     * every input curve is carried: each input vertex is within the chord tolerance of the
       mesh boundary, which has the right total length;
-    * the mesh covers the domain: area equal up to the chord error, region by region.
+    * the mesh covers the domain: area equal up to the chord error, region by region;
+    * junctions, hanging curves (carried on edges, their ends vertices) and isolated points.
     """
     V, Q = mesh.vertices, mesh.quads
     assert V.ndim == 2 and V.shape[1] == 2 and np.isfinite(V).all()
@@ -123,6 +124,10 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
     hanging = [c for c, t in zip(arr.chains, two_sided) if not t]
     if hanging:
         _assert_hanging_carried(V, u, hanging, chord_tol, 1e-7 * extent)
+    # Junctions, the free ends of hanging curves and isolated points are mesh vertices exactly.
+    ends = [c[[0, -1]] for c, closed in zip(arr.chains, arr.closed) if not closed]
+    for p in np.concatenate(ends) if ends else []:
+        assert np.min(np.abs(V - p).max(axis=1)) == 0.0, f"chain end {p} is not a mesh vertex"
     for p in domain.points:
         assert np.min(np.abs(V - p).max(axis=1)) == 0.0, f"point {p} is not a mesh vertex"
     for p in domain.kept:
