@@ -665,9 +665,10 @@ def _spokes(
 
     A spoke that would cross a chord, or end within ``SPOKE_CROSSING_GAP`` of another curve's
     crossing of its side, is not a choice (the convex split of the polygons finishes those
-    corners). A *strict* star (isolated point or free end) must come out alone in its cell and
-    with every gap between its edges below 180°; otherwise the conflict is returned (as a
-    list) and the pipeline refines.
+    corners). Every star must be alone in its cell (the paper: at most one sharp corner per
+    element), and a *strict* star (isolated point or free end) must come out with every gap
+    between its edges below 180°; otherwise the conflict is returned (as a list) and the
+    pipeline refines.
     """
     z = np.zeros(0, np.int64)
     empty = _Spokes(z, np.zeros((0, 2)), z, np.zeros(0), (z, z, z, z), z)
@@ -679,8 +680,8 @@ def _spokes(
     cell_key = pack(star_cell[:, 0], star_cell[:, 1])
     uc, count = np.unique(cell_key, return_counts=True)
     alone = count[np.searchsorted(uc, cell_key)] == 1
-    if np.any(strict & ~alone):
-        return [(CROWDED_FEATURE, star_xy[strict & ~alone])]
+    if np.any(~alone):  # the paper: at most one sharp corner per cell; refine until so
+        return [(CROWDED_FEATURE, star_xy[~alone])]
 
     # The star's chords: direction from the star, and the region counter-clockwise after it.
     order = np.argsort(star_key)
