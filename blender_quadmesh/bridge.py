@@ -29,6 +29,9 @@ SUPPORTED = {"CURVE", "FONT", "MESH"}
 #: Where Blender keeps UV seams: ".uv_seam" up to 4.x, "uv_seam" from 5.0 (BLENDER_NOTES.md).
 SEAM_ATTRIBUTE = "uv_seam" if bpy.app.version >= (5, 0, 0) else ".uv_seam"
 
+#: Marks an edge of a net with junctions in the (points, closed) pairs the readers return.
+GRAPH_EDGE = "graph edge"
+
 #: Points farther than this (× the outline's extent) from their best-fit plane make the outline
 #: non-planar. Text and curves drawn in Blender are flat to float precision.
 PLANARITY = 1e-5
@@ -126,7 +129,8 @@ def _curve_loops(curve, ob_eval, depsgraph) -> list:
 
 
 def _mesh_loops(me) -> list:
-    """Closed loops of a mesh's wire edges (or, if it has none, of its face boundary)."""
+    """Loops and open chains of a mesh's wire edges (or, if it has none, of its face boundary);
+    a net with junctions as its single edges, to be faced in the plane (``_graph_curves``)."""
     ne = len(me.edges)
     if ne == 0:
         return []
@@ -144,12 +148,9 @@ def _mesh_loops(me) -> list:
     co = co.reshape(-1, 3)
     degree = np.bincount(chosen.ravel(), minlength=len(co))
     if np.any(degree > 2):
-        v = int(np.flatnonzero(degree > 2)[0])
-        raise InvalidDomainError(
-            f"vertex {v} joins {degree[v]} outline edges: an edge-loop mesh must be loops or "
-            "open chains, each vertex on at most two edges; split it there into separate "
-            "chains (Edge > Rip, or separate objects)"
-        )
+        # A net of edges (three or more at a vertex): its faces are found in the plane, after
+        # the plane fit (_planar); each edge is handed on as one graph edge.
+        return [(co[e], GRAPH_EDGE) for e in chosen]
     # Chain the edges with GEOS's line merge on vertex *indices* (vertex i at (i, 0)): it
     # joins edges at vertices of degree two, vectorised, and a chain that comes back to its
     # start is a loop. Indices, not positions, so coincident vertices stay apart.
@@ -163,6 +164,22 @@ def _mesh_loops(me) -> list:
         closed = len(idx) > 2 and idx[0] == idx[-1]
         loops.append((co[idx[:-1] if closed else idx], bool(closed)))
     return loops
+
+
+def _graph_curves(edges) -> list:
+    """Curves of a net of edges in the plane: the boundary of every face it encloses as a loop
+    (neighbouring faces share their border, the core's arrangement nodes them into regions),
+    and the edges that enclose nothing (dangles, bridges) as hanging curves."""
+    if not edges:
+        return []
+    lines = shapely.linestrings(np.stack(edges))
+    faces, cuts, dangles, invalid = shapely.polygonize_full(lines)
+    curves = [Curve(np.asarray(f.exterior.coords)[:-1], True) for f in shapely.get_parts(faces)]
+    loose = shapely.line_merge(shapely.union_all([cuts, dangles, invalid]))
+    for line in shapely.get_parts(loose):
+        if not line.is_empty and line.geom_type == "LineString":
+            curves.append(Curve(np.asarray(line.coords), False))
+    return curves
 
 
 def _planar(loops, ob, points=None) -> Outline:
@@ -186,10 +203,14 @@ def _planar(loops, ob, points=None) -> Outline:
             f"{ob.name} is not planar: its points are up to {deviation:.4g} from their best-fit "
             f"plane (allowed {PLANARITY * extent:.2g}); flatten it or fill a planar outline"
         )
-    curves = []
+    curves, graph = [], []
     for p, closed in loops:
         uv = np.column_stack([(p - origin) @ axis_u, (p - origin) @ axis_v])
-        curves.append(Curve(uv, closed))
+        if closed is GRAPH_EDGE:
+            graph.append(uv)
+        else:
+            curves.append(Curve(uv, closed))
+    curves += _graph_curves(graph)
     uv_points = np.column_stack([(points - origin) @ axis_u, (points - origin) @ axis_v])
     m = np.array(ob.matrix_world)[:3, :3]
     scale = float(np.sqrt(np.linalg.norm(m @ axis_u) * np.linalg.norm(m @ axis_v))) or 1.0

@@ -188,6 +188,29 @@ def test_open_edge_chain_inside_an_edge_loop_is_carried(scene):
         assert np.abs(co - p).max(axis=1).min() < 1e-6
 
 
+def test_edge_net_with_junctions_gives_a_region_per_face(scene):
+    """A circle of edges with a diameter: two vertices join three edges. Each face of the net
+    is its own region, and the diameter is carried as their shared border."""
+    bpy.ops.mesh.primitive_circle_add(vertices=32, radius=1.0, fill_type="NOTHING")
+    ob = bpy.context.active_object
+    me = ob.data
+    me.edges.add(1)
+    me.edges[-1].vertices = (0, 16)
+    me.update()
+    mesh, q = expected(ob, 0.1)
+    assert fill(size=0.1) == {"FINISHED"}
+    new = bpy.context.active_object
+    assert len(new.data.polygons) == mesh.n_quads
+    regions = np.empty(len(new.data.polygons), np.int32)
+    new.data.attributes["quadmesh_region"].data.foreach_get("value", regions)
+    assert set(regions.tolist()) == {0, 1}
+    ang, area = quad_angles_and_area(new)
+    assert area == pytest.approx(32 / 2 * math.sin(2 * math.pi / 32), rel=1e-3)
+    seams = np.zeros(len(new.data.edges), bool)
+    new.data.edges.foreach_get("use_seam", seams)
+    assert seams.sum() > len(mesh.boundary_edges)  # the diameter is a marked border too
+
+
 def test_rotated_and_scaled_curve(scene):
     bpy.ops.curve.primitive_bezier_circle_add(radius=1.0)
     ob = bpy.context.active_object
