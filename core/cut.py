@@ -331,8 +331,8 @@ def cut(
             conflicts.append((CHORD_NEAR_CORNER, (pa[close] + pb[close]) / 2))
             retry = np.stack([pa[close], pb[close]], axis=1)
 
-    # Sharp vertices keep clear of their cell's sides (several may share a cell now that the
-    # polygons around them are made convex by diagonals, below).
+    # Kept vertices and isolated points keep clear of their cell's sides (and each is alone in
+    # its cell: _spokes checks that).
     pts = np.zeros((0, 2)) if points is None else np.asarray(points, np.float64).reshape(-1, 2)
     pt_cell = _locate(grid, pts, corner_xy) if len(pts) else np.zeros((0, 2), np.int64)
     if np.any(pt_cell[:, 0] == np.iinfo(np.int64).min):
