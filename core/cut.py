@@ -716,7 +716,7 @@ def _spokes(
     w_a = np.concatenate([w_a, np.full((len(bare), 2), np.nan)])
     w_b = np.concatenate([w_b, np.full((len(bare), 2), np.nan)])
     width = np.where(np.isnan(w_from), 360.0, w_to - w_from)
-    wide = alone[w_star] & (w_region != -1) & (width > tol.SPOKE_MAX_WEDGE)
+    wide = (w_region != -1) & (width > tol.SPOKE_MAX_WEDGE)
     if not wide.any():
         return empty
 

@@ -41,7 +41,7 @@ from .errors import (
 from .geometry import cross2, segment_tree
 from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
-from .repel import clear_features, tilt_moves
+from .repel import clear_features, curve_clearance, tilt_moves
 from .repel import repel as repel_corners
 from .subdivide import subdivide
 from .templates import template_quads
@@ -553,6 +553,21 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     if len(stars):
         guides = tuple(np.concatenate([g, pg]) for g, pg in zip(guides, _point_guides(stars, s)))
     feature_xy = np.concatenate([curves.xy[feature], stars])
+
+    def cut_with(corners, kept):
+        """The cut with the corners ``corners`` moved (they and the cells around them)."""
+        return cut(
+            grid,
+            _with_corner_cells(cells, corners.keys),
+            corners.keys,
+            corners.xy,
+            curves,
+            kept,
+            tree,
+            region_of,
+            stars,
+        )
+
     for _attempt in range(1 + CHORD_RETRIES):
         moved = repel_corners(
             ck,
@@ -583,24 +598,10 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
         if len(moved.conflicts):
             return [(CLOSE_CURVES, moved.conflicts)]
         if len(pin_keys):
-            clear = shapely.distance(
-                shapely.points(pin_xy),
-                shapely.multilinestrings(shapely.linestrings(np.stack([starts, ends], axis=1))),
-            )
-            crowded = clear < tol.MIN_CORNER_CLEARANCE * s
+            crowded = curve_clearance(tree, pin_xy) < tol.MIN_CORNER_CLEARANCE * s
             if crowded.any():
                 return [(CROWDED_FEATURE, pin_xy[crowded])]
-        polys = cut(
-            grid,
-            _with_corner_cells(cells, moved.keys),
-            moved.keys,
-            moved.xy,
-            curves,
-            kept,
-            tree,
-            region_of,
-            stars,
-        )
+        polys = cut_with(moved, kept)
         timer.lap("cut", 0.4)
         if not polys.conflicts or len(polys.retry_segments) == 0:
             break
@@ -615,17 +616,7 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     if quality == "tilt":
         tilted = tilt_moves(polys.crossings, grid, moved, TILT_TARGET, TILT_MAX_MOVE)
         tilted = _pinned(tilted, pin_keys, pin_xy)
-        again = cut(
-            grid,
-            _with_corner_cells(cells, tilted.keys),
-            tilted.keys,
-            tilted.xy,
-            curves,
-            kept,
-            tree,
-            region_of,
-            stars,
-        )
+        again = cut_with(tilted, kept)
         if not again.conflicts:  # where tilting makes the cut fail, keep the plain one
             polys, moved = again, tilted
         timer.lap("tilt", 0.45)

@@ -121,7 +121,7 @@ def repel(
     if len(check):
         ok[check] = (
             ~conflict[check]
-            & (_clearance(tree, new[check]) >= clearance)
+            & (curve_clearance(tree, new[check]) >= clearance)
             & (~_crosses(tree, xy[check], new[check], started_on[check]) | behind_tip[check])
         )
     bad = np.zeros(len(xy), bool)
@@ -142,7 +142,7 @@ def repel(
     return Repelled(keys=keys[changed], xy=new[changed], conflicts=xy[bad])
 
 
-def _clearance(tree, xy):
+def curve_clearance(tree, xy):
     """Distance from each point to the nearest segment in ``tree``."""
     _, dist = tree.query_nearest(shapely.points(xy), return_distance=True, all_matches=False)
     return dist
@@ -173,7 +173,7 @@ def _best_effort(tree, xy, move, started_on, d):
     best_clear = np.full(len(xy), -1.0)
     for m in cand:
         p = xy + m
-        c = _clearance(tree, p)
+        c = curve_clearance(tree, p)
         c[_crosses(tree, xy, p, started_on)] = -1.0
         better = c > best_clear + 1e-12
         best[better] = p[better]
@@ -333,7 +333,7 @@ def clear_features(
                 break
             new = quad[idx, end] + shift[idx]
             bad = (np.abs(new - lattice_xy[idx, end]).max(axis=1) > 1.5 * delta * s) | (
-                _clearance(tree, new) < tol.MIN_CORNER_CLEARANCE_AT_FEATURE * s
+                curve_clearance(tree, new) < tol.MIN_CORNER_CLEARANCE_AT_FEATURE * s
             )
             demoted[idx[bad]] = True
             need[idx[bad]] = False

@@ -58,3 +58,19 @@ def snapshot(bpy):
         out[ob.name] = key
     out["__meshes__"] = sorted(m.name for m in bpy.data.meshes)
     return out
+
+
+def assert_has_vertices(ob, points, tol: float = 1e-6) -> None:
+    """Each of ``points`` (object-local) is a vertex of ``ob``'s mesh."""
+    co = np.empty(len(ob.data.vertices) * 3)
+    ob.data.vertices.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    for p in points:
+        assert np.abs(co - p).max(axis=1).min() < tol, f"no vertex at {p}"
+
+
+def face_regions(ob) -> np.ndarray:
+    """The ``quadmesh_region`` attribute of each face of the written mesh."""
+    regions = np.empty(len(ob.data.polygons), np.int32)
+    ob.data.attributes["quadmesh_region"].data.foreach_get("value", regions)
+    return regions

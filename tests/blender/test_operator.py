@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from .conftest import MODULE, USER, bpy
-from .helpers import quad_angles_and_area, snapshot
+from .helpers import assert_has_vertices, face_regions, quad_angles_and_area, snapshot
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 
@@ -134,14 +134,8 @@ def test_open_spline_inside_a_circle_is_carried(scene):
     assert fill(size=0.2) == {"FINISHED"}
     new = bpy.context.active_object
     assert len(new.data.polygons) == mesh.n_quads
-    co = np.empty(len(new.data.vertices) * 3)
-    new.data.vertices.foreach_get("co", co)
-    co = co.reshape(-1, 3)
-    for end in ([-1.0, -0.3, 0.0], [1.2, 0.4, 0.0]):  # the free ends are vertices
-        assert np.abs(co - end).max(axis=1).min() < 1e-6
-    regions = np.empty(len(new.data.polygons), np.int32)
-    new.data.attributes["quadmesh_region"].data.foreach_get("value", regions)
-    assert set(regions.tolist()) == {0}  # the line does not split the region
+    assert_has_vertices(new, [(-1.0, -0.3, 0.0), (1.2, 0.4, 0.0)])  # the free ends
+    assert set(face_regions(new).tolist()) == {0}  # the line does not split the region
 
 
 def test_loose_vertices_of_an_edge_loop_are_mesh_vertices(scene):
@@ -157,11 +151,7 @@ def test_loose_vertices_of_an_edge_loop_are_mesh_vertices(scene):
     assert fill(size=0.1) == {"FINISHED"}
     new = bpy.context.active_object
     assert len(new.data.polygons) == mesh.n_quads
-    co = np.empty(len(new.data.vertices) * 3)
-    new.data.vertices.foreach_get("co", co)
-    co = co.reshape(-1, 3)
-    for p in pins:
-        assert np.abs(co - p).max(axis=1).min() < 1e-6
+    assert_has_vertices(new, pins)
 
 
 def test_open_edge_chain_inside_an_edge_loop_is_carried(scene):
@@ -181,11 +171,7 @@ def test_open_edge_chain_inside_an_edge_loop_is_carried(scene):
     assert fill(size=0.1) == {"FINISHED"}
     new = bpy.context.active_object
     assert len(new.data.polygons) == mesh.n_quads
-    co = np.empty(len(new.data.vertices) * 3)
-    new.data.vertices.foreach_get("co", co)
-    co = co.reshape(-1, 3)
-    for p in chain:  # the ends and the kink are kept vertices
-        assert np.abs(co - p).max(axis=1).min() < 1e-6
+    assert_has_vertices(new, chain)  # the ends and the kink are kept vertices
 
 
 def test_edge_net_with_junctions_gives_a_region_per_face(scene):
@@ -201,9 +187,7 @@ def test_edge_net_with_junctions_gives_a_region_per_face(scene):
     assert fill(size=0.1) == {"FINISHED"}
     new = bpy.context.active_object
     assert len(new.data.polygons) == mesh.n_quads
-    regions = np.empty(len(new.data.polygons), np.int32)
-    new.data.attributes["quadmesh_region"].data.foreach_get("value", regions)
-    assert set(regions.tolist()) == {0, 1}
+    assert set(face_regions(new).tolist()) == {0, 1}
     ang, area = quad_angles_and_area(new)
     assert area == pytest.approx(32 / 2 * math.sin(2 * math.pi / 32), rel=1e-3)
     seams = np.zeros(len(new.data.edges), bool)
@@ -279,8 +263,7 @@ def test_two_overlapping_circles_as_regions_with_materials(scene):
     bpy.ops.object.join()
     assert fill(size=0.1, fill="union", region_materials=True) == {"FINISHED"}
     new = bpy.context.active_object
-    region = np.empty(len(new.data.polygons), np.int32)
-    new.data.attributes["quadmesh_region"].data.foreach_get("value", region)
+    region = face_regions(new)
     assert sorted(np.unique(region).tolist()) == [0, 1, 2]
     assert len(new.data.materials) == 3
     index = np.empty(len(new.data.polygons), np.int32)
