@@ -592,8 +592,44 @@ def cut(
         d_cells=d_cells,
         conflicts=[],
         retry_segments=np.zeros((0, 2, 2)),
-        crossings={"a": side_a[si], "b": side_b[si], "A": A, "B": B, "X": cx, "tangent": Q - P},
+        crossings=_crossing_table(
+            nodes,
+            ch_a,
+            ch_b,
+            mid_xy[n_side_edges : n_side_edges + n_ch],
+            side_a,
+            side_b,
+            a_xy,
+            b_xy,
+            starts,
+            ends,
+        ),
     )
+
+
+def _crossing_table(nodes, ch_a, ch_b, chord_mid, side_a, side_b, a_xy, b_xy, starts, ends):
+    """Per crossing: its side's lattice ends ``a``, ``b`` and positions ``A``, ``B``, the
+    crossing ``X``, the curve's ``tangent`` there, and ``toward (k, 2, 2)``: the directions from
+    X to the midpoints of the chords before and after it (NaN where the chain ends). The quads
+    at X have their corner between the side and those directions, which is what the tilt
+    (``repel.tilt_moves``) straightens."""
+    cross = np.flatnonzero(nodes.is_cross)
+    side = nodes.side[cross]
+    seg = np.minimum(np.floor(nodes.param[cross]).astype(np.int64), len(starts) - 1)
+    mid_of_before = np.full((len(nodes.param), 2), np.nan)
+    mid_of_after = np.full((len(nodes.param), 2), np.nan)
+    mid_of_before[ch_b] = chord_mid
+    mid_of_after[ch_a] = chord_mid
+    x = nodes.xy[cross]
+    return {
+        "a": side_a[side],
+        "b": side_b[side],
+        "A": a_xy[side],
+        "B": b_xy[side],
+        "X": x,
+        "tangent": ends[seg] - starts[seg],
+        "toward": np.stack([mid_of_before[cross] - x, mid_of_after[cross] - x], axis=1),
+    }
 
 
 @dataclass(frozen=True)

@@ -41,9 +41,10 @@ from .errors import (
 from .geometry import cross2, segment_tree
 from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
-from .repel import clear_features, curve_clearance, tilt_moves
+from .quality import corner_angles
+from .repel import clear_features, curve_clearance, deepen_moves, tilt_moves
 from .repel import repel as repel_corners
-from .subdivide import subdivide
+from .subdivide import polygon_worst_angles, subdivide
 from .templates import template_quads
 
 log = logging.getLogger(__name__)
@@ -53,11 +54,6 @@ NOT_CONVEX = "a polygon around a sharp corner came out non-convex"
 #: How many times a cut whose chords pass too close to cell corners is retried at the same size,
 #: with those chords added to the repelling geometry, before the size is halved.
 CHORD_RETRIES = 2
-
-#: quality="tilt": crossings shallower than this are tilted (ALGORITHM_NOTES.md E), and a side's
-#: end corners may then move up to TILT_MAX_MOVE × s from their lattice points.
-TILT_TARGET = 45.0
-TILT_MAX_MOVE = 0.5
 
 
 def quad_mesh(
@@ -445,6 +441,43 @@ def _pinned(moved, keys: np.ndarray, xy: np.ndarray):
     )
 
 
+def _tilted(polys, grid, moved, tree, flip):
+    """The tilt moves (``repel.tilt_moves``) of one round, with the tolerances' settings."""
+    return tilt_moves(
+        polys.crossings,
+        grid,
+        moved,
+        tol.TILT_TARGET,
+        tol.TILT_MAX_MOVE,
+        tol.TILT_TRIGGER,
+        tree,
+        flip,
+    )
+
+
+def _tilt_score(worst: np.ndarray) -> tuple:
+    """Orders tilt rounds: fewer polygons below 45°, then the better worst angle."""
+    below = worst < 45.0 - 1e-9
+    return (int(below.sum()), -float(worst.min()) if len(worst) else 0.0)
+
+
+def _reverted_near(tilted, moved, conflicts, grid, reach=2.0):
+    """``tilted`` with every corner within ``reach`` cells of a conflict put back where
+    ``moved`` has it (or on the lattice)."""
+    where = np.concatenate([np.asarray(xy, np.float64).reshape(-1, 2) for _, xy in conflicts])
+    near = quadtree._dilate(grid.cell_of(where), int(math.ceil(reach)), grid.n)
+    cx, cy = unpack(near)
+    around = np.unique(np.concatenate([pack(cx + dx, cy + dy) for dx in (0, 1) for dy in (0, 1)]))
+    back = np.isin(tilted.keys, around)
+    keys, xy = tilted.keys[~back], tilted.xy[~back]
+    old = np.isin(moved.keys, tilted.keys[back])
+    return type(tilted)(
+        keys=np.concatenate([keys, moved.keys[old]]),
+        xy=np.concatenate([xy, moved.xy[old]]),
+        conflicts=tilted.conflicts,
+    )
+
+
 def _point_guides(points: np.ndarray, s: float):
     """Horizontal and vertical guides of half-length s through isolated points, kept at
     ``STAR_CLEARANCE`` × s (see ``_Curves.guides``; a point has no wedge, so which side a
@@ -614,11 +647,39 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     if polys.conflicts:
         return polys.conflicts
     if quality == "tilt":
-        tilted = tilt_moves(polys.crossings, grid, moved, TILT_TARGET, TILT_MAX_MOVE)
-        tilted = _pinned(tilted, pin_keys, pin_xy)
-        again = cut_with(tilted, kept)
-        if not again.conflicts:  # where tilting makes the cut fail, keep the plain one
+        # Rounds of tilting (and deepening once the crossings are straight), each measured on
+        # its own cut; the best round is kept (a late move may spoil a place that was fine).
+        worst = polygon_worst_angles(polys)
+        best = (_tilt_score(worst), polys, moved)
+        settled = False  # the equal end moves have done what they can
+        for _round in range(tol.TILT_ROUNDS):
+            tilted = _tilted(polys, grid, moved, tree, settled)
+            if tilted is moved and not settled:
+                settled = True
+                tilted = _tilted(polys, grid, moved, tree, True)
+            if tilted is moved:
+                # The crossings are as straight as they get: deepen the polygons still too
+                # flat for their quads to reach 45°.
+                tilted = deepen_moves(
+                    polys, worst, grid, moved, 45.0, tol.DEEPEN_STEP, tol.TILT_MAX_MOVE, tree
+                )
+            if tilted is moved:
+                break
+            tilted = _pinned(tilted, pin_keys, pin_xy)
+            again = cut_with(tilted, kept)
+            for _retry in range(tol.TILT_CONFLICT_RETRIES):
+                if not again.conflicts:
+                    break
+                # Where the moved corners make the cut fail, those near the failure go back.
+                tilted = _reverted_near(tilted, moved, again.conflicts, grid)
+                again = cut_with(tilted, kept)
+            if again.conflicts:  # still failing: keep the last good cut
+                break
             polys, moved = again, tilted
+            worst = polygon_worst_angles(polys)
+            if _tilt_score(worst) < best[0]:
+                best = (_tilt_score(worst), polys, moved)
+        _, polys, moved = best
         timer.lap("tilt", 0.45)
 
     dx_, dy_ = unpack(polys.d_cells)
@@ -646,7 +707,7 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     )
     timer.lap("templates", 0.9)
 
-    mesh = _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads)
+    mesh = _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads, quality == "tilt")
     if isinstance(mesh, np.ndarray):
         return [(NOT_CONVEX, mesh)]
     vertices, quads = mesh
@@ -668,8 +729,11 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     return QuadMesh(vertices, quads, regions, boundary_edges_of(quads), s, stats, origin)
 
 
-def _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads):
-    """Number the nodes, place them, and check every quad is strictly convex and CCW."""
+def _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads, straighten=False):
+    """Number the nodes, place them, and check every quad is strictly convex and CCW.
+
+    With ``straighten`` (quality="tilt"), a chord midpoint moved onto the curve goes back to
+    the chord's middle wherever that gives its quads a better worst angle."""
     all_q = np.concatenate([sub_quads, t_quads])
     keys, inv = np.unique(all_q.ravel(), return_inverse=True)
     quads = inv.reshape(-1, 4).astype(np.int64)
@@ -700,7 +764,42 @@ def _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads):
         bad = _non_convex(xy[quads])
     if bad.any():
         return xy[quads][bad].mean(axis=1)
+    if straighten and len(polys.chord_mid_keys):
+        _straighten_midpoints(xy, quads, keys, polys)
     return xy, quads
+
+
+def _straighten_midpoints(xy, quads, keys, polys):
+    """Put back on its chord every curved chord midpoint whose quads are better for it.
+
+    On a bend of radius near the cell size the midpoint on the curve flattens the quads beside
+    it (36° seen on a random smooth domain at R = 1.6 s); on the chord the polygon is convex
+    and its quads keep their subdivision angles. Each midpoint is decided by the worst
+    ``min(θ, 180° − θ)`` of the quads that use it (in place on ``xy``)."""
+    order = np.argsort(polys.chord_mid_keys)
+    ck, plain = polys.chord_mid_keys[order], polys.chord_mid_plain[order]
+    idx = np.searchsorted(keys, ck)
+    present = (idx < len(keys)) & (keys[np.minimum(idx, len(keys) - 1)] == ck)
+    vid, plain = idx[present], plain[present]
+    if len(vid) == 0:
+        return
+    uses = np.isin(quads, vid)
+    fq = np.flatnonzero(uses.any(axis=1))
+    sub = quads[fq]
+
+    def worst_per_midpoint(pos):
+        ang = corner_angles(pos[sub])
+        w = np.minimum(ang, 180.0 - ang).min(axis=1)
+        out = np.full(len(pos), 90.0)
+        np.minimum.at(out, sub[uses[fq]], np.repeat(w, uses[fq].sum(axis=1)))
+        return out[vid]
+
+    curved = worst_per_midpoint(xy)
+    trial = xy.copy()
+    trial[vid] = plain
+    straight = worst_per_midpoint(trial)
+    better = (straight > curved + 1e-9) & (curved < 45.0)
+    xy[vid[better]] = plain[better]
 
 
 def _non_convex(c: np.ndarray) -> np.ndarray:

@@ -356,7 +356,16 @@ def clear_features(
     return moved_out, demoted
 
 
-def tilt_moves(crossings: dict, grid, moved: Repelled, target_deg: float, max_move: float):
+def tilt_moves(
+    crossings: dict,
+    grid,
+    moved: Repelled,
+    target_deg: float,
+    max_move: float,
+    trigger_deg: float | None = None,
+    tree=None,
+    flip: bool = False,
+):
     """Corner moves that make every shallow crossing of a side meet the curve at ``target``.
 
     ALGORITHM_NOTES.md E: a curve crossing a side at an angle φ below the target is
@@ -369,7 +378,7 @@ def tilt_moves(crossings: dict, grid, moved: Repelled, target_deg: float, max_mo
     """
     from .quadtree import pack
 
-    A, B, X, T = crossings["A"], crossings["B"], crossings["X"], crossings["tangent"]
+    A, B, X = crossings["A"], crossings["B"], crossings["X"]
     la, lb = crossings["a"], crossings["b"]
     if len(A) == 0:
         return moved
@@ -377,11 +386,21 @@ def tilt_moves(crossings: dict, grid, moved: Repelled, target_deg: float, max_mo
     axis = np.where(horizontal, 1, 0)  # the coordinate the corners move in
     other = 1 - axis
     e = B - A
-    cosang = np.abs(np.einsum("ij,ij->i", e, T)) / (
-        np.linalg.norm(e, axis=1) * np.linalg.norm(T, axis=1)
+    # The direction that meets the side most shallowly decides: the curve's tangent, or the
+    # edge from X to either chord's midpoint (the quads' corners at X lie between the side and
+    # those edges; on a curved piece they differ from the tangent by up to half its turn).
+    dirs = np.concatenate([crossings["tangent"][:, None], crossings["toward"]], axis=1)
+    cos_all = np.abs(np.einsum("ij,ikj->ik", e, dirs)) / (
+        np.linalg.norm(e, axis=1)[:, None] * np.linalg.norm(dirs, axis=2)
     )
-    phi = np.degrees(np.arccos(np.clip(cosang, 0.0, 1.0)))
-    bad = np.flatnonzero(phi < target_deg - 1e-9)
+    cos_all = np.where(np.isfinite(cos_all), cos_all, 0.0)
+    pick = cos_all.argmax(axis=1)
+    T = dirs[np.arange(len(A)), pick]
+    phi = np.degrees(np.arccos(np.clip(cos_all[np.arange(len(A)), pick], 0.0, 1.0)))
+    # Crossings below the trigger are tilted to the (slightly larger) target, so that a
+    # repeated tilt stops once every crossing is within the bound.
+    trigger = target_deg if trigger_deg is None else trigger_deg
+    bad = np.flatnonzero(phi < trigger - 1e-9)
     if len(bad) == 0:
         return moved
     idx = np.arange(len(A))[bad]
@@ -402,6 +421,28 @@ def tilt_moves(crossings: dict, grid, moved: Repelled, target_deg: float, max_mo
     delta = np.maximum(0.0, (need - (np.abs(ga) + np.abs(gb))) / 2.0)
     req_a = np.sign(ga) * delta
     req_b = np.sign(gb) * delta
+    # With ``flip``, where the equal moves would pass the cap (a curve nearly parallel to the
+    # side, close to its extremum), the end nearer the curve goes across it instead, to δ on
+    # the other end's side: the side then misses the curve, which crosses the neighbouring
+    # sides steeply. (Only once the equal moves have settled: a flip changes the sides around
+    # the corner, and flipping early cascades along a curve that follows a grid line.)
+    s = grid.size
+    off_a = A[idx, ax] - grid.xy(la[idx, 0], la[idx, 1])[np.arange(len(idx)), ax]
+    off_b = B[idx, ax] - grid.xy(lb[idx, 0], lb[idx, 1])[np.arange(len(idx)), ax]
+    room_a = max_move * s - off_a * np.sign(ga)
+    room_b = max_move * s - off_b * np.sign(gb)
+    stuck = delta > np.minimum(room_a, room_b) + 1e-12
+    if flip and stuck.any():
+        clear = tol.DELTA * s
+        flip_a = np.abs(ga) <= np.abs(gb)
+        to_a = np.sign(gb) * clear - ga  # A across, next to B's side
+        to_b = np.sign(ga) * clear - gb
+        ok_a = np.abs(off_a + to_a) <= max_move * s
+        ok_b = np.abs(off_b + to_b) <= max_move * s
+        fa = stuck & flip_a & ok_a
+        fb = stuck & ~flip_a & ok_b
+        req_a = np.where(fa, to_a, np.where(fb, 0.0, req_a))
+        req_b = np.where(fb, to_b, np.where(fa, 0.0, req_b))
     keys = np.concatenate([pack(la[idx, 0], la[idx, 1]), pack(lb[idx, 0], lb[idx, 1])])
     axes = np.concatenate([ax, ax])
     req = np.concatenate([req_a, req_b])
@@ -430,10 +471,161 @@ def tilt_moves(crossings: dict, grid, moved: Repelled, target_deg: float, max_mo
     np.add.at(new, (row, gaxis), push)
     s = grid.size
     new = base + np.clip(new - base, -max_move * s, max_move * s)
-    # Merge into the moved corners.
-    keys_all = np.concatenate([mkeys, ux])
-    xy_all = np.concatenate([mxy, new])
+    if not np.any(np.abs(new - cur) > 1e-9 * s):
+        return moved  # every remaining request is capped or contested: nothing changes
+    return _with_moves(moved, ux, new, grid, tree)
+
+
+def _with_moves(
+    moved: Repelled, keys: np.ndarray, xy: np.ndarray, grid=None, tree=None
+) -> Repelled:
+    """``moved`` with the corners ``keys`` at ``xy`` (new ones added, known ones replaced).
+
+    With ``grid``, a move that would turn a corner of a cell around it outside
+    [``TILT_CELL_MIN``, 180° − ``TILT_CELL_MIN``] (when it was not already) is halved, up to
+    three times, then dropped: such a corner is a polygon corner, and its quad's angle. With
+    the curves' segment ``tree`` too, a move that leaves a corner closer to a curve than
+    ``MIN_CORNER_CLEARANCE`` (and closer than it was) is dropped.
+    """
+    if grid is not None and len(keys):
+        xy = _cells_kept_in_bound(moved, keys, xy, grid)
+        if tree is not None:
+            before = _positions(moved, grid, keys)
+            floor = np.minimum(curve_clearance(tree, before), tol.MIN_CORNER_CLEARANCE * grid.size)
+            xy = np.where((curve_clearance(tree, xy) < floor * (1 - 1e-9))[:, None], before, xy)
+    keys_all = np.concatenate([moved.keys, keys])
+    xy_all = np.concatenate([moved.xy, xy])
     last = np.unique(keys_all[::-1], return_index=True)[1]
-    keep = len(keys_all) - 1 - last  # the tilted position wins over the repelled one
-    keys_out, xy_out = keys_all[keep], xy_all[keep]
-    return Repelled(keys=keys_out, xy=xy_out, conflicts=moved.conflicts)
+    keep = len(keys_all) - 1 - last  # the later position wins
+    return Repelled(keys=keys_all[keep], xy=xy_all[keep], conflicts=moved.conflicts)
+
+
+def _positions(moved: Repelled, grid, keys: np.ndarray) -> np.ndarray:
+    """Where the lattice corners ``keys`` are: moved, or on the lattice."""
+    from .quadtree import unpack
+
+    xy = grid.xy(*unpack(keys))
+    if len(moved.keys):
+        order = np.argsort(moved.keys)
+        mk = moved.keys[order]
+        pos = np.minimum(np.searchsorted(mk, keys), len(mk) - 1)
+        hit = mk[pos] == keys
+        xy[hit] = moved.xy[order][pos[hit]]
+    return xy
+
+
+def _cell_worst(moved: Repelled, grid, cells, keys, xy) -> np.ndarray:
+    """Per cell ``(k, 2)``: its worst corner ``min(θ, 180° − θ)`` with the corners ``keys``
+    placed at ``xy`` and the others where ``moved`` has them."""
+    from .quadtree import pack
+
+    ring = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    ck = np.stack([pack(cells[:, 0] + dx, cells[:, 1] + dy) for dx, dy in ring], axis=1)
+    pos = _positions(moved, grid, ck.ravel()).reshape(-1, 4, 2)
+    if len(keys):
+        order = np.argsort(keys)
+        ks = keys[order]
+        at = np.minimum(np.searchsorted(ks, ck), len(ks) - 1)
+        hit = ks[at] == ck
+        pos[hit] = xy[order][at[hit]]
+    e = np.roll(pos, -1, axis=1) - pos
+    f = np.roll(pos, 1, axis=1) - pos
+    cosang = np.einsum("ijk,ijk->ij", e, f) / np.maximum(
+        np.linalg.norm(e, axis=2) * np.linalg.norm(f, axis=2), 1e-300
+    )
+    ang = np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+    convex = (e[..., 0] * f[..., 1] - e[..., 1] * f[..., 0]) > 0
+    return np.where(convex.all(axis=1), np.minimum(ang, 180.0 - ang).min(axis=1), 0.0)
+
+
+def _cells_kept_in_bound(moved: Repelled, keys, xy, grid, halvings=3):
+    from .quadtree import unpack
+
+    kx, ky = unpack(keys)
+    before = _positions(moved, grid, keys)
+    cells = np.unique(
+        np.concatenate([np.column_stack([kx - dx, ky - dy]) for dx in (0, 1) for dy in (0, 1)]),
+        axis=0,
+    )
+    worst_before = _cell_worst(moved, grid, cells, keys[:0], xy[:0])
+    xy = xy.copy()
+    for attempt in range(halvings + 1):
+        worst = _cell_worst(moved, grid, cells, keys, xy)
+        spoilt = worst < np.minimum(worst_before, tol.TILT_CELL_MIN) - 1e-9
+        if not spoilt.any():
+            break
+        bad = cells[spoilt]
+        in_bad = np.zeros(len(keys), bool)
+        for dx in (0, 1):
+            for dy in (0, 1):
+                in_bad |= _member(np.column_stack([kx - dx, ky - dy]), bad)
+        xy[in_bad] = before[in_bad] if attempt == halvings else (xy[in_bad] + before[in_bad]) / 2
+    return xy
+
+
+def _member(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(len(a),) bool``: rows of the integer pairs ``a`` that occur in ``b``."""
+    ca = a[:, 0].astype(np.complex128) + 1j * a[:, 1]
+    cb = b[:, 0].astype(np.complex128) + 1j * b[:, 1]
+    return np.isin(ca, cb)
+
+
+def deepen_moves(
+    poly, worst, grid, moved: Repelled, target_deg, step, max_move, tree=None
+) -> Repelled:
+    """Corner moves that deepen cut polygons too flat for midpoint subdivision.
+
+    A polygon whose quads stay below ``target`` even with the best centre (``worst``, from
+    ``subdivide.polygon_worst_angles``) and whose crossings are already tilted is too flat: a
+    straight curve along a cell's diagonal leaves a pentagon about s/√2 deep whose centre
+    angles reach only ~39°. Each of its corners whose two edges are whole (uncrossed) sides
+    moves ``step`` × s away from the polygon's chord midpoints (the depth grows, the crossings
+    stay); no corner goes beyond ``max_move`` × s from its lattice point in either axis. The
+    next cut re-measures (``pipeline``: tilt rounds). Returns the updated :class:`Repelled`.
+    """
+    from .cut import NONGRID
+    from .quadtree import pack, unpack
+
+    bad_face = np.zeros(poly.n_faces, bool)
+    bad_face[poly.face_cut & (worst < target_deg - 1e-9)] = True
+    h = np.flatnonzero(bad_face[poly.face])
+    if len(h) == 0:
+        return moved
+    order = np.argsort(poly.node_keys)
+    keys_sorted = poly.node_keys[order]
+
+    def at(k):
+        return poly.node_xy[order][np.searchsorted(keys_sorted, k)]
+
+    # The chord midpoints of each bad polygon, averaged.
+    is_chord = np.isin(poly.mid[h], poly.chord_mid_keys)
+    hc = h[is_chord]
+    n = poly.n_faces
+    cnt = np.bincount(poly.face[hc], minlength=n).astype(np.float64)
+    cm = at(poly.mid[hc])
+    chord_mid = (
+        np.column_stack([np.bincount(poly.face[hc], cm[:, j], minlength=n) for j in (0, 1)])
+        / np.maximum(cnt, 1.0)[:, None]
+    )
+    v = poly.head[h]
+    free = (v < NONGRID) & (poly.mid[h] < NONGRID) & (poly.mid[poly.nxt[h]] < NONGRID)
+    free &= cnt[poly.face[h]] > 0
+    h, v = h[free], v[free]
+    if len(h) == 0:
+        return moved
+    away = at(v) - chord_mid[poly.face[h]]
+    away /= np.maximum(np.linalg.norm(away, axis=1), 1e-300)[:, None]
+    corners, cid = np.unique(v, return_inverse=True)
+    cid = cid.ravel()
+    d = np.column_stack([np.bincount(cid, away[:, j]) for j in (0, 1)])
+    d /= np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+    x2, y2 = unpack(corners)
+    ix, iy = x2 // 2, y2 // 2
+    base = grid.xy(ix, iy)
+    s = grid.size
+    cur = at(corners)
+    new = base + np.clip(cur + step * s * d - base, -max_move * s, max_move * s)
+    change = np.any(np.abs(new - cur) > 1e-9 * s, axis=1)
+    if not change.any():
+        return moved
+    return _with_moves(moved, pack(ix[change], iy[change]), new[change], grid, tree)

@@ -62,6 +62,36 @@ def subdivide(
     return quads, poly.face, centre_key, centre
 
 
+def polygon_worst_angles(poly: Polygons) -> np.ndarray:
+    """``(n_faces,)``: per polygon, the worst ``min(θ, 180° − θ)`` (degrees) of its quads with
+    optimised centres — what ``subdivide(poly, optimise=True)`` will make of it. The tilt
+    rounds (``pipeline``) use it to find polygons whose shape, not a crossing, is the trouble."""
+    if len(poly.tail) == 0:
+        return np.zeros(0)
+    order = np.argsort(poly.node_keys)
+    keys_sorted = poly.node_keys[order]
+
+    def at(k):
+        return poly.node_xy[order][np.searchsorted(keys_sorted, k)]
+
+    tail_xy, v, m0 = at(poly.tail), at(poly.head), at(poly.mid)
+    m1 = m0[poly.nxt]
+    cnt = np.bincount(poly.face, minlength=poly.n_faces).astype(np.float64)
+    base = (
+        np.column_stack(
+            [np.bincount(poly.face, tail_xy[:, j], minlength=poly.n_faces) for j in (0, 1)]
+        )
+        / cnt[:, None]
+    )
+    centre = _best_centres(base, poly.face, poly.n_faces, v, m1, m0)
+    score = _CentreScore(poly.face, v, m1, m0)
+    worst_cos, _ = score(centre[score.faces])
+    out = np.zeros(poly.n_faces)
+    out[score.faces] = np.degrees(np.arccos(np.clip(worst_cos, 0.0, 1.0)))
+    out[score.faces[worst_cos > 1.0]] = 0.0  # a quad not strictly convex
+    return np.minimum(out, 90.0)
+
+
 class _CentreScore:
     """Scores the quads ``[v, m1, c, m0]`` of polygons for candidate centres ``c``.
 

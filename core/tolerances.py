@@ -115,3 +115,35 @@ STAR_CLEARANCE = 0.35
 #: (pipeline._snapped_points; a move of (s/4, s/4) gives 53°–127°). Farther points are at least
 #: STAR_CLEARANCE from every side of their cell after repelling, and split it (Fig. 6).
 POINT_SNAP_MIN = 50.0
+
+# ---- quality="tilt" (ALGORITHM_NOTES.md E; docs/angle-bound.md) ----------------------------
+
+#: A crossing whose quads' corner (side against the curve, or against the edge to the chord's
+#: midpoint) is below TILT_TRIGGER degrees has its side's end corners moved until the crossing
+#: reaches TILT_TARGET: the half degree above the bound absorbs the chord turning a little
+#: when its crossing moves, so that a repeated tilt stops once everything is within 45°.
+TILT_TRIGGER = 45.0
+TILT_TARGET = 45.5
+
+#: No tilted or deepened corner moves more than this (× s) from its lattice point in either
+#: axis: two such corners on one side tilt it by at most 45°.
+TILT_MAX_MOVE = 0.5
+
+#: The tilt is re-measured on the new cut and repeated at most this many times (a tilted side
+#: moves its crossings, which turns the chords beside them); on the smooth samples it settles
+#: in one to three rounds, on the lake's kinks it uses them all.
+TILT_ROUNDS = 6
+
+#: When a tilt round's cut fails somewhere (a moved corner came too close to another curve),
+#: the corners near the failure go back and the round is cut again, at most this many times.
+TILT_CONFLICT_RETRIES = 2
+
+#: A cut polygon too flat for its quads to reach 45° even with the best centre (a straight
+#: curve along a cell's diagonal) moves its free corners this far (× s) per round away from
+#: its chord (repel.deepen_moves).
+DEEPEN_STEP = 0.1
+
+#: Tilt and deepen moves keep every corner of the cells around a moved corner within
+#: [TILT_CELL_MIN, 180° − TILT_CELL_MIN] degrees (unless it was outside already): such a corner
+#: is a corner of a polygon, and so the angle of the quad there.
+TILT_CELL_MIN = 45.0

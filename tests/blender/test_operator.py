@@ -63,7 +63,9 @@ def test_bezier_circle(scene):
     assert len(new.data.polygons) == mesh.n_quads > 300
     assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
     assert ang.max() == pytest.approx(q["theta_max"], abs=0.01)
-    assert ang.min() > 20 and ang.max() < 175
+    # A smooth outline with the add-on's default quality="tilt": the angle guarantee
+    # (docs/angle-bound.md; float32 read back).
+    assert ang.min() >= 45.0 - 0.01 and ang.max() <= 135.0 + 0.01
     assert area == pytest.approx(math.pi * 4, rel=0.01)  # Blender's circle is 4 Béziers
     names = {a.name for a in new.data.attributes}
     assert {"quadmesh_region", "quadmesh_quality"} <= names

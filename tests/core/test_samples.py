@@ -67,15 +67,24 @@ def test_smooth_domains_meet_the_papers_deformed_and_cut_bounds(domains, meshes,
     assert ang.max() < 180.0
 
 
+#: The lake's shoreline is a polyline whose vertices turn by up to the sharp angle less than a
+#: cell apart (bends of radius below s): outside the angle guarantee's precondition
+#: (docs/angle-bound.md). There the tilt variant is held to what it measured at these sizes.
+LAKE_TILT_BOUND = (36.0, 141.0)
+
+
 @pytest.mark.parametrize("name,i", [(n, i) for n in SMOOTH for i in range(3)])
-def test_tilt_variant_is_valid_and_improves_the_worst_angles(domains, meshes, name, i):
-    """quality="tilt" (ALGORITHM_NOTES.md E) keeps every invariant and never makes the worst
-    angles worse than the paper's variant on smooth domains."""
+def test_tilt_variant_is_valid_and_within_45_135(domains, meshes, name, i):
+    """quality="tilt" (ALGORITHM_NOTES.md E, docs/angle-bound.md) keeps every invariant and puts
+    every angle of every smooth sample in [45°, 135°], at all three sizes; on the lake it stays
+    within its measured bound and never worse than the paper's variant."""
     d = domains[name]
     tilted = core.quad_mesh(d, size=d.extent * SIZES[name][i], quality="tilt")
     assert_valid_mesh(tilted, d)
-    plain = corner_angles(meshes(name, i).corners())
     ang = corner_angles(tilted.corners())
-    assert ang.min() >= plain.min() - 1e-9
-    assert ang.max() <= plain.max() + 1e-9
-    assert corner_angles(tilted.corners())[tilted.origin == TEMPLATE].min() >= 45.0 - 1e-9
+    if name == "lake":
+        plain = corner_angles(meshes(name, i).corners())
+        assert ang.min() >= max(plain.min(), LAKE_TILT_BOUND[0])
+        assert ang.max() <= min(plain.max(), LAKE_TILT_BOUND[1])
+    else:
+        assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
