@@ -40,7 +40,8 @@ def _parser() -> argparse.ArgumentParser:
         "--quality",
         choices=["paper", "tilt"],
         default="paper",
-        help="tilt: better angles (sides crossed below 45° are tilted), ~1/3 slower",
+        help="tilt: every angle in [45°, 135°] on smooth curves (docs/angle-bound.md), "
+        "1.4-1.6x slower",
     )
     m.add_argument("--grading", type=int, default=1)
     m.add_argument("--sharp-angle", type=float, default=30.0)
@@ -74,11 +75,12 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "mesh":
-            domain = Domain.load(args.domain)
+            domain = Domain.load(args.domain).validated(args.fill)
             mesh = quad_mesh(
                 domain,
                 args.size,
                 repel=args.repel,
+                quality=args.quality,
                 grading=args.grading,
                 sharp_angle=args.sharp_angle,
                 min_size=args.min_size,

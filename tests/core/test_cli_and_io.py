@@ -36,6 +36,25 @@ def test_cli_writes_json_obj_png_and_reports(tmp_path, capsys):
     assert main(["report", str(tmp_path / "m.json")]) == 0
 
 
+def test_cli_options_reach_the_core(tmp_path):
+    """--quality and --fill change the mesh as they do through the API (they were once parsed
+    and then dropped)."""
+    out = tmp_path / "m.json"
+    assert main(["mesh", str(SAMPLES / "flower.json"), "--size", "0.05", "-o", str(out)]) == 0
+    plain = core.QuadMesh.from_json(out)
+    argv = ["mesh", str(SAMPLES / "flower.json"), "--size", "0.05", "-o", str(out)]
+    assert main(argv + ["--quality", "tilt"]) == 0
+    tilted = core.QuadMesh.from_json(out)
+    assert core.quality(plain)["theta_min"] < 45.0 - 1e-6
+    assert core.quality(tilted)["theta_min"] >= 45.0 - 1e-6
+    assert core.quality(tilted)["theta_max"] <= 135.0 + 1e-6
+    argv = ["mesh", str(SAMPLES / "two_circles.json"), "--size", "0.1", "-o", str(out)]
+    assert main(argv) == 0  # even-odd: the lens is inside both circles, a hole
+    assert len(np.unique(core.QuadMesh.from_json(out).regions)) == 2
+    assert main(argv + ["--fill", "union"]) == 0
+    assert len(np.unique(core.QuadMesh.from_json(out).regions)) == 3
+
+
 def test_cli_bad_input_exits_nonzero_with_message(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"curves": [{"points": [[0, 0], [1, 0], [2, 0]]}]}))
