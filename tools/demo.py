@@ -70,6 +70,7 @@ def main() -> None:
             f"{elapsed * 1000:.0f} ms | {ref} |"
         )
     features_picture(OUT / "features.png")
+    angles_picture(OUT / "angles.png")
     print(f"\npictures and meshes in {OUT.relative_to(ROOT)}/")
 
 
@@ -104,6 +105,53 @@ def features_picture(path: Path) -> None:
         ax.set_axis_off()
         ax.set_title(f"{name}: {q['E']} quads, θ ∈ [{q['theta_min']:.0f}°, {q['theta_max']:.0f}°]")
     fig.tight_layout(pad=1.5)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+#: docs/images/angles.png: the flower meshed by both variants, size as a fraction of its extent.
+ANGLES = ("flower", 1 / 30)
+
+
+def angles_picture(path: Path) -> None:
+    """The paper variant beside quality="tilt": quads coloured by their worst angle (red below
+    45° or above 135°), and the histograms of every angle."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.collections import PolyCollection
+
+    name, frac = ANGLES
+    domain = core.Domain.load(SAMPLES / f"{name}.json").validated()
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8.6), gridspec_kw={"height_ratios": [3, 1]})
+    for col, quality in enumerate(("paper", "tilt")):
+        mesh = core.quad_mesh(domain, size=domain.extent * frac, quality=quality)
+        ang = corner_angles(mesh.corners())
+        worst = np.minimum(ang.min(axis=1), 180.0 - ang.max(axis=1))
+        outside = worst < 45.0 - 1e-9
+        colours = plt.cm.Greys(0.15 + 0.5 * (1.0 - np.clip(worst, 0, 90) / 90.0))
+        colours[outside] = (0.85, 0.2, 0.15, 1.0)
+        ax = axes[0, col]
+        ax.add_collection(
+            PolyCollection(mesh.corners(), facecolors=colours, edgecolors="k", linewidths=0.25)
+        )
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.set_axis_off()
+        ax.set_title(
+            f'quality="{quality}": {len(mesh.quads)} quads, θ ∈ [{ang.min():.1f}°, '
+            f"{ang.max():.1f}°]\n{int(outside.sum())} quads outside [45°, 135°] (red)"
+        )
+        h = axes[1, col]
+        h.hist(ang.ravel(), bins=np.arange(0, 181, 2.5), color="#555")
+        for bound in (45, 135):
+            h.axvline(bound, color=(0.85, 0.2, 0.15), lw=1)
+        h.set_yscale("log")
+        h.set_xlim(0, 180)
+        h.set_xlabel("quad corner angle (degrees)")
+    fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
