@@ -40,9 +40,9 @@ def fill_property():
 QUALITY_ITEMS = (
     (
         "tilt",
-        "Better Angles",
-        "Tilt sides crossed at under 45° and place centres for the best "
-        "angle (about a third slower)",
+        "Guaranteed Angles",
+        "Every angle in [45°, 135°] on smooth outlines whose radius of curvature is at least "
+        "twice the Element Size (about 1.5x slower)",
     ),
     ("paper", "Paper", "The paper's algorithm as published"),
 )

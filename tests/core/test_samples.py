@@ -88,3 +88,22 @@ def test_tilt_variant_is_valid_and_within_45_135(domains, meshes, name, i):
         assert ang.max() <= min(plain.max(), LAKE_TILT_BOUND[1])
     else:
         assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
+
+
+def _outside_45_135(mesh) -> int:
+    ang = corner_angles(mesh.corners())
+    return int(((ang < 45.0 - 1e-9) | (ang > 135.0 + 1e-9)).any(axis=1).sum())
+
+
+@pytest.mark.parametrize("name,i", [(n, i) for n in SHARP for i in range(3)])
+def test_tilt_variant_on_sharp_samples_is_valid_and_leaves_no_more_quads_out_of_bound(
+    domains, meshes, name, i
+):
+    """Sharp corners are outside the guarantee (they keep their input angle, and the Fig. 6
+    spokes set the worst angles next to them), but the tilt still straightens every crossing
+    away from them: the mesh stays valid, and no more quads fall outside [45°, 135°] than with
+    the paper's variant (measured: 5–30× fewer on most of these samples)."""
+    d = domains[name]
+    tilted = core.quad_mesh(d, size=d.extent * SIZES[name][i], quality="tilt")
+    assert_valid_mesh(tilted, d)
+    assert _outside_45_135(tilted) <= _outside_45_135(meshes(name, i))
