@@ -44,7 +44,7 @@ from .quadtree import Grid, pack, unpack
 from .quality import corner_angles
 from .repel import clear_features, curve_clearance, deepen_moves, tilt_moves
 from .repel import repel as repel_corners
-from .subdivide import polygon_worst_angles, subdivide
+from .subdivide import polygon_worst_angles, polygons_bad_at_a_vertex, subdivide
 from .templates import template_quads
 
 log = logging.getLogger(__name__)
@@ -649,8 +649,10 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     if quality == "tilt":
         # Rounds of tilting (and deepening once the crossings are straight), each measured on
         # its own cut; the best round is kept (a late move may spoil a place that was fine).
-        worst = polygon_worst_angles(polys)
-        best = (_tilt_score(worst), polys, moved)
+        # The plain cut is scored only when a round does not beat it outright: its quads at
+        # polygon vertices alone already put a lower bound on its score, without centres.
+        plain = (polys, moved, polygons_bad_at_a_vertex(polys))
+        worst, best = None, None
         settled = False  # the equal end moves have done what they can
         for _round in range(tol.TILT_ROUNDS):
             tilted = _tilted(polys, grid, moved, tree, settled)
@@ -660,6 +662,8 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
             if tilted is moved:
                 # The crossings are as straight as they get: deepen the polygons still too
                 # flat for their quads to reach 45°.
+                if worst is None:
+                    worst = polygon_worst_angles(polys)
                 tilted = deepen_moves(
                     polys, worst, grid, moved, 45.0, tol.DEEPEN_STEP, tol.TILT_MAX_MOVE, tree
                 )
@@ -677,9 +681,19 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
                 break
             polys, moved = again, tilted
             worst = polygon_worst_angles(polys)
-            if _tilt_score(worst) < best[0]:
-                best = (_tilt_score(worst), polys, moved)
-        _, polys, moved = best
+            score = _tilt_score(worst)
+            if best is None:
+                if score[0] >= plain[2]:  # not better for sure: score the plain cut itself
+                    best = (_tilt_score(polygon_worst_angles(plain[0])), plain[0], plain[1])
+                else:
+                    best = (score, polys, moved)
+                    continue
+            if score < best[0]:
+                best = (score, polys, moved)
+        if best is None:
+            polys, moved = plain[0], plain[1]
+        else:
+            _, polys, moved = best
         timer.lap("tilt", 0.45)
 
     dx_, dy_ = unpack(polys.d_cells)

@@ -92,6 +92,28 @@ def polygon_worst_angles(poly: Polygons) -> np.ndarray:
     return np.minimum(out, 90.0)
 
 
+def polygons_bad_at_a_vertex(poly: Polygons) -> int:
+    """How many polygons have a quad whose corner *at the polygon's own vertex* is outside
+    [45°, 135°] (or not convex): no centre changes that corner, so it is a lower bound of the
+    count ``polygon_worst_angles(poly) < 45°`` — without the centre search."""
+    if len(poly.tail) == 0:
+        return 0
+    order = np.argsort(poly.node_keys)
+    keys_sorted = poly.node_keys[order]
+
+    def at(k):
+        return poly.node_xy[order][np.searchsorted(keys_sorted, k)]
+
+    v, m0 = at(poly.head), at(poly.mid)
+    m1 = m0[poly.nxt]
+    a, _ = _unit(v - m1)
+    b, _ = _unit(v - m0)
+    cos_v = np.abs(np.einsum("ij,ij->i", a, b))
+    deg = np.degrees(np.arccos(np.clip(cos_v, 0.0, 1.0)))
+    bad = (deg < 45.0 - 1e-9) | ~(cross2(m1 - v, m0 - v) > 0)
+    return int(len(np.unique(poly.face[bad])))
+
+
 class _CentreScore:
     """Scores the quads ``[v, m1, c, m0]`` of polygons for candidate centres ``c``.
 
