@@ -42,7 +42,7 @@ QUALITY_ITEMS = (
         "tilt",
         "Guaranteed Angles",
         "Every angle in [45°, 135°] on smooth outlines whose radius of curvature is at least "
-        "twice the Element Size (about 1.5x slower)",
+        "twice the Element Size (up to about 2x slower)",
     ),
     ("paper", "Paper", "The paper's algorithm as published"),
 )

@@ -41,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
         choices=["paper", "tilt"],
         default="paper",
         help="tilt: every angle in [45°, 135°] on smooth curves (docs/angle-bound.md), "
-        "1.4-1.6x slower",
+        "about 2x slower",
     )
     m.add_argument("--grading", type=int, default=1)
     m.add_argument("--sharp-angle", type=float, default=30.0)

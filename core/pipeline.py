@@ -441,6 +441,59 @@ def _pinned(moved, keys: np.ndarray, xy: np.ndarray):
     )
 
 
+def _tilt_rounds(polys, moved, grid, tree, cut_with, pinned):
+    """quality="tilt": rounds of tilting (and deepening once the crossings are straight), each
+    measured on its own cut; returns the best round's ``(polys, moved)`` (a late move may spoil
+    a place that was fine). ``cut_with(corners)`` cuts with the corners moved; ``pinned`` are
+    the corners that stay on their isolated points.
+
+    The plain cut is scored only when a round does not beat it outright: its quads at polygon
+    vertices alone already put a lower bound on its score, without centres.
+    """
+    plain = (polys, moved, polygons_bad_at_a_vertex(polys))
+    worst, best = None, None
+    settled = False  # the equal end moves have done what they can
+    for _round in range(tol.TILT_ROUNDS):
+        tilted = _tilted(polys, grid, moved, tree, settled)
+        if tilted is moved and not settled:
+            settled = True
+            tilted = _tilted(polys, grid, moved, tree, True)
+        if tilted is moved:
+            # The crossings are as straight as they get: deepen the polygons still too flat
+            # for their quads to reach 45°.
+            if worst is None:
+                worst = polygon_worst_angles(polys)
+            tilted = deepen_moves(
+                polys, worst, grid, moved, 45.0, tol.DEEPEN_STEP, tol.TILT_MAX_MOVE, tree
+            )
+        if tilted is moved:
+            break
+        tilted = _pinned(tilted, *pinned)
+        again = cut_with(tilted)
+        for _retry in range(tol.TILT_CONFLICT_RETRIES):
+            if not again.conflicts:
+                break
+            # Where the moved corners make the cut fail, those near the failure go back.
+            tilted = _reverted_near(tilted, moved, again.conflicts, grid)
+            again = cut_with(tilted)
+        if again.conflicts:  # still failing: keep the last good cut
+            break
+        polys, moved = again, tilted
+        worst = polygon_worst_angles(polys)
+        score = _tilt_score(worst)
+        if best is None:
+            if score[0] >= plain[2]:  # not better for sure: score the plain cut itself
+                best = (_tilt_score(polygon_worst_angles(plain[0])), plain[0], plain[1])
+            else:
+                best = (score, polys, moved)
+                continue
+        if score < best[0]:
+            best = (score, polys, moved)
+    if best is None:
+        return plain[0], plain[1]
+    return best[1], best[2]
+
+
 def _tilted(polys, grid, moved, tree, flip):
     """The tilt moves (``repel.tilt_moves``) of one round, with the tolerances' settings."""
     return tilt_moves(
@@ -647,53 +700,9 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     if polys.conflicts:
         return polys.conflicts
     if quality == "tilt":
-        # Rounds of tilting (and deepening once the crossings are straight), each measured on
-        # its own cut; the best round is kept (a late move may spoil a place that was fine).
-        # The plain cut is scored only when a round does not beat it outright: its quads at
-        # polygon vertices alone already put a lower bound on its score, without centres.
-        plain = (polys, moved, polygons_bad_at_a_vertex(polys))
-        worst, best = None, None
-        settled = False  # the equal end moves have done what they can
-        for _round in range(tol.TILT_ROUNDS):
-            tilted = _tilted(polys, grid, moved, tree, settled)
-            if tilted is moved and not settled:
-                settled = True
-                tilted = _tilted(polys, grid, moved, tree, True)
-            if tilted is moved:
-                # The crossings are as straight as they get: deepen the polygons still too
-                # flat for their quads to reach 45°.
-                if worst is None:
-                    worst = polygon_worst_angles(polys)
-                tilted = deepen_moves(
-                    polys, worst, grid, moved, 45.0, tol.DEEPEN_STEP, tol.TILT_MAX_MOVE, tree
-                )
-            if tilted is moved:
-                break
-            tilted = _pinned(tilted, pin_keys, pin_xy)
-            again = cut_with(tilted, kept)
-            for _retry in range(tol.TILT_CONFLICT_RETRIES):
-                if not again.conflicts:
-                    break
-                # Where the moved corners make the cut fail, those near the failure go back.
-                tilted = _reverted_near(tilted, moved, again.conflicts, grid)
-                again = cut_with(tilted, kept)
-            if again.conflicts:  # still failing: keep the last good cut
-                break
-            polys, moved = again, tilted
-            worst = polygon_worst_angles(polys)
-            score = _tilt_score(worst)
-            if best is None:
-                if score[0] >= plain[2]:  # not better for sure: score the plain cut itself
-                    best = (_tilt_score(polygon_worst_angles(plain[0])), plain[0], plain[1])
-                else:
-                    best = (score, polys, moved)
-                    continue
-            if score < best[0]:
-                best = (score, polys, moved)
-        if best is None:
-            polys, moved = plain[0], plain[1]
-        else:
-            _, polys, moved = best
+        polys, moved = _tilt_rounds(
+            polys, moved, grid, tree, lambda corners: cut_with(corners, kept), (pin_keys, pin_xy)
+        )
         timer.lap("tilt", 0.45)
 
     dx_, dy_ = unpack(polys.d_cells)

@@ -368,13 +368,18 @@ def tilt_moves(
 ):
     """Corner moves that make every shallow crossing of a side meet the curve at ``target``.
 
-    ALGORITHM_NOTES.md E: a curve crossing a side at an angle φ below the target is
-    *misaligned*; both end corners of that side move further from the curve along their grid
-    line (vertically for a horizontal side) by the same amount Δ, so that the crossing angle
-    reaches the target. With the curve's slope ψ relative to the side's axis and the corners'
-    gaps g_A, g_B measured along that axis, a 45° target is met once
-    g_A + g_B = s (1 + ψ²) / (1 + ψ). A corner asked to move both ways keeps its place; no corner
-    moves more than ``max_move`` × s from its lattice point. Vectorised over the crossings. Returns the updated :class:`Repelled`.
+    ALGORITHM_NOTES.md E: a curve crossing a side at an angle φ below ``trigger`` (default: the
+    target) is *misaligned*; both end corners of that side move further from the curve along
+    their grid line (vertically for a horizontal side) by the same amount Δ, so that the
+    crossing angle reaches the target. φ is measured against the curve's tangent and against
+    the edges from the crossing to its chords' midpoints (``crossings["toward"]``), whichever is
+    shallowest. With the slope ψ relative to the side's axis and the corners' gaps g_A, g_B
+    measured along that axis, a 45° target is met once g_A + g_B = s (1 + ψ²) / (1 + ψ). A
+    corner asked to move both ways keeps its place; no corner moves more than ``max_move`` × s
+    from its lattice point. With ``flip``, a side the equal moves cannot straighten has its near
+    end moved across the curve instead. ``tree`` (the curves' segments) lets ``_with_moves``
+    drop moves that lose clearance. Vectorised over the crossings; returns ``moved`` itself when
+    nothing changes, else the updated :class:`Repelled`.
     """
     from .quadtree import pack
 
@@ -469,7 +474,6 @@ def tilt_moves(
     row = np.searchsorted(ux, gkey)
     new = cur.copy()
     np.add.at(new, (row, gaxis), push)
-    s = grid.size
     new = base + np.clip(new - base, -max_move * s, max_move * s)
     if not np.any(np.abs(new - cur) > 1e-9 * s):
         return moved  # every remaining request is capped or contested: nothing changes
@@ -539,6 +543,9 @@ def _cell_worst(moved: Repelled, grid, cells, keys, xy) -> np.ndarray:
 
 
 def _cells_kept_in_bound(moved: Repelled, keys, xy, grid, halvings=3):
+    """``xy`` for the corners ``keys``, with the moves that spoil a cell around them (a corner
+    leaving [TILT_CELL_MIN, 180° − TILT_CELL_MIN] that was inside, or getting worse) halved
+    ``halvings`` times and then undone."""
     from .quadtree import unpack
 
     kx, ky = unpack(keys)
