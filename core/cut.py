@@ -289,11 +289,14 @@ def cut(
     if len(dev_conf):
         conflicts.append((TIGHT_BEND, dev_conf))
 
-    # Chords in one cell must not cross.
+    # Chords in one cell must not cross, nor pass closer than MIN_CHORD_GAP (a strip between
+    # two curves thinner than that would be cut into slivers: refine instead). Near a kept
+    # vertex the gap is the input's own angle (a wedge at its apex narrows at every scale), so
+    # there only crossing counts.
     if len(ch_a):
         chord_lines = shapely.linestrings(np.stack([pa, pb], axis=1))
         ctree = shapely.STRtree(chord_lines)
-        x1, x2 = ctree.query(chord_lines, predicate="intersects")
+        x1, x2 = ctree.query(chord_lines, predicate="dwithin", distance=tol.MIN_CHORD_GAP * s)
         m = (x1 < x2) & (ch_cell_key[x1] == ch_cell_key[x2])
         x1, x2 = x1[m], x2[m]
         ka1, kb1, ka2, kb2 = (
@@ -303,7 +306,23 @@ def cut(
             node_key[ch_b[x2]],
         )
         share = (kb1 == ka2) | (ka1 == kb2) | (ka1 == ka2) | (kb1 == kb2)
-        x1 = x1[~share]
+        x1, x2 = x1[~share], x2[~share]
+        apex = np.concatenate(
+            [
+                node_xy[node_kept],
+                np.zeros((0, 2)) if points is None else np.reshape(points, (-1, 2)),
+            ]
+        )
+        if len(x1) and len(apex):
+            near_apex = np.zeros(len(ch_a), bool)
+            hit, _ = shapely.STRtree(shapely.points(apex)).query(
+                chord_lines, predicate="dwithin", distance=tol.CHORD_GAP_APEX_ZONE * s
+            )
+            near_apex[hit] = True
+            wedge = near_apex[x1] | near_apex[x2]
+            crossing = shapely.intersects(chord_lines[x1], chord_lines[x2])
+            keep = ~wedge | crossing
+            x1, x2 = x1[keep], x2[keep]
         if len(x1):
             conflicts.append((CLOSE_CURVES, (pa[x1] + pb[x1]) / 2))
 

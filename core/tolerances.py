@@ -75,6 +75,18 @@ ON_CURVE = 1e-9
 #: are slivers.
 MIN_CORNER_CHORD = 0.05
 
+#: Two chords in one cell that share no node must keep this far apart (× s): a strip of the
+#: domain between two curves thinner than that is cut into slivers (5.9° seen where a hole
+#: nearly touched its outline), so the cell is refined instead.
+MIN_CHORD_GAP = 0.1
+
+#: ... except for chords within this distance (× s) of a kept vertex or point: two curves
+#: leaving a vertex at a small angle are closer than any fraction of the cell near it, at
+#: every cell size, so refining could never resolve them (a 2.2° lobe at a self-crossing seen by
+#: fuzzing); only wedges sharper than about MIN_CHORD_GAP / CHORD_GAP_APEX_ZONE radians (1.4°)
+#: still refine beyond the zone.
+CHORD_GAP_APEX_ZONE = 4.0
+
 #: At a sharp vertex, a polygon corner wider than this (degrees) is split by a diagonal, so that
 #: every polygon stays convex and the quads at the vertex stay below ~this angle.
 MAX_FEATURE_WEDGE = 150.0
