@@ -514,11 +514,11 @@ def _tilt_score(worst: np.ndarray) -> tuple:
     return (int(below.sum()), -float(worst.min()) if len(worst) else 0.0)
 
 
-def _reverted_near(tilted, moved, conflicts, grid, reach=2.0):
-    """``tilted`` with every corner within ``reach`` cells of a conflict put back where
-    ``moved`` has it (or on the lattice)."""
+def _reverted_near(tilted, moved, conflicts, grid):
+    """``tilted`` with every corner within ``TILT_CONFLICT_REACH`` cells of a conflict put back
+    where ``moved`` has it (or on the lattice)."""
     where = np.concatenate([np.asarray(xy, np.float64).reshape(-1, 2) for _, xy in conflicts])
-    near = quadtree._dilate(grid.cell_of(where), int(math.ceil(reach)), grid.n)
+    near = quadtree._dilate(grid.cell_of(where), tol.TILT_CONFLICT_REACH, grid.n)
     cx, cy = unpack(near)
     around = np.unique(np.concatenate([pack(cx + dx, cy + dy) for dx in (0, 1) for dy in (0, 1)]))
     back = np.isin(tilted.keys, around)

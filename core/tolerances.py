@@ -149,6 +149,9 @@ TILT_ROUNDS = 6
 #: When a tilt round's cut fails somewhere (a moved corner came too close to another curve),
 #: the corners near the failure go back and the round is cut again, at most this many times.
 TILT_CONFLICT_RETRIES = 2
+#: ... reverting the corners within this many cells of each failure: a failure is a corner or
+#: chord too close to a curve, and the moves that caused it are those of its cell's neighbours.
+TILT_CONFLICT_REACH = 2
 
 #: A cut polygon too flat for its quads to reach 45° even with the best centre (a straight
 #: curve along a cell's diagonal) moves its free corners this far (× s) per round away from
