@@ -592,18 +592,14 @@ def deepen_moves(
     """
     from .cut import NONGRID
     from .quadtree import pack, unpack
+    from .subdivide import node_lookup
 
     bad_face = np.zeros(poly.n_faces, bool)
     bad_face[poly.face_cut & (worst < target_deg - 1e-9)] = True
     h = np.flatnonzero(bad_face[poly.face])
     if len(h) == 0:
         return moved
-    order = np.argsort(poly.node_keys)
-    keys_sorted = poly.node_keys[order]
-
-    def at(k):
-        return poly.node_xy[order][np.searchsorted(keys_sorted, k)]
-
+    at = node_lookup(poly)
     # The chord midpoints of each bad polygon, averaged.
     is_chord = np.isin(poly.mid[h], poly.chord_mid_keys)
     hc = h[is_chord]

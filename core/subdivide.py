@@ -62,18 +62,24 @@ def subdivide(
     return quads, poly.face, centre_key, centre
 
 
+def node_lookup(poly: Polygons):
+    """``xy_of(keys) -> (k, 2)``: the positions of node keys of ``poly`` (one sort, shared)."""
+    order = np.argsort(poly.node_keys)
+    keys_sorted, xy_sorted = poly.node_keys[order], poly.node_xy[order]
+
+    def xy_of(keys: np.ndarray) -> np.ndarray:
+        return xy_sorted[np.searchsorted(keys_sorted, keys)]
+
+    return xy_of
+
+
 def polygon_worst_angles(poly: Polygons) -> np.ndarray:
     """``(n_faces,)``: per polygon, the worst ``min(θ, 180° − θ)`` (degrees) of its quads with
     optimised centres — what ``subdivide(poly, optimise=True)`` will make of it. The tilt
     rounds (``pipeline``) use it to find polygons whose shape, not a crossing, is the trouble."""
     if len(poly.tail) == 0:
         return np.zeros(0)
-    order = np.argsort(poly.node_keys)
-    keys_sorted = poly.node_keys[order]
-
-    def at(k):
-        return poly.node_xy[order][np.searchsorted(keys_sorted, k)]
-
+    at = node_lookup(poly)
     tail_xy, v, m0 = at(poly.tail), at(poly.head), at(poly.mid)
     m1 = m0[poly.nxt]
     cnt = np.bincount(poly.face, minlength=poly.n_faces).astype(np.float64)
@@ -98,12 +104,7 @@ def polygons_bad_at_a_vertex(poly: Polygons) -> int:
     count ``polygon_worst_angles(poly) < 45°`` — without the centre search."""
     if len(poly.tail) == 0:
         return 0
-    order = np.argsort(poly.node_keys)
-    keys_sorted = poly.node_keys[order]
-
-    def at(k):
-        return poly.node_xy[order][np.searchsorted(keys_sorted, k)]
-
+    at = node_lookup(poly)
     v, m0 = at(poly.head), at(poly.mid)
     m1 = m0[poly.nxt]
     a, _ = _unit(v - m1)
