@@ -21,6 +21,10 @@ SETTINGS = settings(
     max_examples=120, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
 
+#: Both variants: the Blender add-on meshes with "tilt" by default, whose corner moves must be
+#: as robust on arbitrary arrangements as the paper's repelling.
+QUALITY = st.sampled_from(["paper", "tilt"])
+
 #: Keeps every example fast: a mesh that would be larger is refused with a QuadMeshError.
 MAX_ELEMENTS = 40_000
 
@@ -45,10 +49,10 @@ def segment_soup(draw):
     return [Curve(np.asarray(line, dtype=np.float64), closed=False) for line in lines]
 
 
-def mesh_or_error(domain: core.Domain, fill: str, size: float) -> None:
+def mesh_or_error(domain: core.Domain, fill: str, size: float, quality: str) -> None:
     try:
         valid = domain.validated(fill)
-        mesh = core.quad_mesh(valid, size=size, max_elements=MAX_ELEMENTS)
+        mesh = core.quad_mesh(valid, size=size, max_elements=MAX_ELEMENTS, quality=quality)
     except QuadMeshError as exc:
         assert str(exc), "a QuadMeshError must say what is wrong"
         return
@@ -59,10 +63,11 @@ def mesh_or_error(domain: core.Domain, fill: str, size: float) -> None:
     st.lists(polygon(), min_size=1, max_size=4),
     st.sampled_from(["evenodd", "union"]),
     st.sampled_from([0.1, 0.05]),
+    QUALITY,
 )
 @SETTINGS
-def test_overlapping_polygons(polys, fill, size):
-    mesh_or_error(core.Domain(curves=polys), fill, size)
+def test_overlapping_polygons(polys, fill, size, quality):
+    mesh_or_error(core.Domain(curves=polys), fill, size, quality)
 
 
 @given(
@@ -71,9 +76,10 @@ def test_overlapping_polygons(polys, fill, size):
     st.lists(point, max_size=5),
     st.sampled_from(["evenodd", "union"]),
     st.sampled_from([0.1, 0.05]),
+    QUALITY,
 )
 @SETTINGS
-def test_segment_soups_inside_a_polygon(outline, soup, points, fill, size):
+def test_segment_soups_inside_a_polygon(outline, soup, points, fill, size, quality):
     square = np.array([[-0.25, -0.25], [1.25, -0.25], [1.25, 1.25], [-0.25, 1.25]])
     curves = [square, outline, *soup]
-    mesh_or_error(core.Domain(curves=curves, points=points), fill, size)
+    mesh_or_error(core.Domain(curves=curves, points=points), fill, size, quality)
