@@ -443,15 +443,18 @@ def _pinned(moved, keys: np.ndarray, xy: np.ndarray):
 
 def _tilt_rounds(polys, moved, grid, tree, cut_with, pinned):
     """quality="tilt": rounds of tilting (and deepening once the crossings are straight), each
-    measured on its own cut; returns the best round's ``(polys, moved)`` (a late move may spoil
-    a place that was fine). ``cut_with(corners)`` cuts with the corners moved; ``pinned`` are
-    the corners that stay on their isolated points.
+    measured on its own cut; returns the best round's ``(polys, moved, centres)`` (a late move
+    may spoil a place that was fine; ``centres`` are its polygons' optimised centres, or None
+    where they were not searched). ``cut_with(corners)`` cuts with the corners moved;
+    ``pinned`` are the corners that stay on their isolated points.
 
     The plain cut is scored only when a round does not beat it outright: its quads at polygon
     vertices alone already put a lower bound on its score, without centres.
     """
-    plain = (polys, moved, polygons_bad_at_a_vertex(polys))
-    worst, best = None, None
+    plain_polys, plain_moved = polys, moved
+    plain_floor = polygons_bad_at_a_vertex(polys)
+    measured = None  # (worst, centres) of ``polys``, once searched
+    best = None
     settled = False  # the equal end moves have done what they can
     for _round in range(tol.TILT_ROUNDS):
         tilted = _tilted(polys, grid, moved, tree, settled)
@@ -461,10 +464,10 @@ def _tilt_rounds(polys, moved, grid, tree, cut_with, pinned):
         if tilted is moved:
             # The crossings are as straight as they get: deepen the polygons still too flat
             # for their quads to reach 45°.
-            if worst is None:
-                worst = polygon_worst_angles(polys)
+            if measured is None:
+                measured = polygon_worst_angles(polys)
             tilted = deepen_moves(
-                polys, worst, grid, moved, 45.0, tol.DEEPEN_STEP, tol.TILT_MAX_MOVE, tree
+                polys, measured[0], grid, moved, 45.0, tol.DEEPEN_STEP, tol.TILT_MAX_MOVE, tree
             )
         if tilted is moved:
             break
@@ -478,20 +481,23 @@ def _tilt_rounds(polys, moved, grid, tree, cut_with, pinned):
             again = cut_with(tilted)
         if again.conflicts:  # still failing: keep the last good cut
             break
+        plain_measured = measured if polys is plain_polys else None
         polys, moved = again, tilted
-        worst = polygon_worst_angles(polys)
-        score = _tilt_score(worst)
+        measured = polygon_worst_angles(polys)
+        score = _tilt_score(measured[0])
         if best is None:
-            if score[0] >= plain[2]:  # not better for sure: score the plain cut itself
-                best = (_tilt_score(polygon_worst_angles(plain[0])), plain[0], plain[1])
+            if score[0] >= plain_floor:  # not better for sure: score the plain cut itself
+                if plain_measured is None:
+                    plain_measured = polygon_worst_angles(plain_polys)
+                best = (_tilt_score(plain_measured[0]), plain_polys, plain_moved, plain_measured)
             else:
-                best = (score, polys, moved)
+                best = (score, polys, moved, measured)
                 continue
         if score < best[0]:
-            best = (score, polys, moved)
-    if best is None:
-        return plain[0], plain[1]
-    return best[1], best[2]
+            best = (score, polys, moved, measured)
+    if best is None:  # no round was cut: the plain cut stands
+        return plain_polys, plain_moved, None if measured is None else measured[1]
+    return best[1], best[2], best[3][1]
 
 
 def _tilted(polys, grid, moved, tree, flip):
@@ -699,8 +705,9 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
         )
     if polys.conflicts:
         return polys.conflicts
+    centres = None
     if quality == "tilt":
-        polys, moved = _tilt_rounds(
+        polys, moved, centres = _tilt_rounds(
             polys, moved, grid, tree, lambda corners: cut_with(corners, kept), (pin_keys, pin_xy)
         )
         timer.lap("tilt", 0.45)
@@ -718,7 +725,7 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     extra = polys.node_keys[polys.node_keys >= NONGRID]
     key_base = int(extra.max() - NONGRID) + 1 if len(extra) else 0
     sub_quads, sub_face, centre_keys, centre_xy = subdivide(
-        polys, key_base, optimise=quality == "tilt"
+        polys, key_base, optimise=quality == "tilt", centre=centres
     )
     timer.lap("subdivide", 0.7)
 
@@ -775,37 +782,39 @@ def _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads, straighte
         missing = ~hit & ~lattice
         assert not missing.any(), "a node has no position"
     bad = _non_convex(xy[quads])
-    if bad.any() and len(polys.chord_mid_keys):
+    vid, plain = _chord_midpoints(keys, polys)
+    if bad.any() and len(vid):
         # A chord midpoint moved onto a strongly curved piece of curve can fold a thin polygon's
         # quads: fall back to the straight midpoint there.
-        ck = np.sort(polys.chord_mid_keys)
-        used = np.unique(keys[quads[bad]].ravel())
-        revert = used[np.isin(used, ck)]
-        plain = polys.chord_mid_plain[np.argsort(polys.chord_mid_keys)]
-        idx = np.searchsorted(keys, revert)
-        xy[idx] = plain[np.searchsorted(ck, revert)]
+        fold = np.isin(vid, quads[bad])
+        xy[vid[fold]] = plain[fold]
         bad = _non_convex(xy[quads])
     if bad.any():
         return xy[quads][bad].mean(axis=1)
-    if straighten and len(polys.chord_mid_keys):
-        _straighten_midpoints(xy, quads, keys, polys)
+    if straighten and len(vid):
+        _straighten_midpoints(xy, quads, vid, plain)
     return xy, quads
 
 
-def _straighten_midpoints(xy, quads, keys, polys):
-    """Put back on its chord every curved chord midpoint whose quads are better for it.
-
-    On a bend of radius near the cell size the midpoint on the curve flattens the quads beside
-    it (36° seen on a random smooth domain at R = 1.6 s); on the chord the polygon is convex
-    and its quads keep their subdivision angles. Each midpoint is decided by the worst
-    ``min(θ, 180° − θ)`` of the quads that use it (in place on ``xy``)."""
+def _chord_midpoints(keys: np.ndarray, polys) -> tuple[np.ndarray, np.ndarray]:
+    """The mesh vertices (indices into the sorted node ``keys``) that are chord midpoints, and
+    their straight positions (the chord's middle)."""
     order = np.argsort(polys.chord_mid_keys)
     ck, plain = polys.chord_mid_keys[order], polys.chord_mid_plain[order]
     idx = np.searchsorted(keys, ck)
     present = (idx < len(keys)) & (keys[np.minimum(idx, len(keys) - 1)] == ck)
-    vid, plain = idx[present], plain[present]
-    if len(vid) == 0:
-        return
+    return idx[present], plain[present]
+
+
+def _straighten_midpoints(xy, quads, vid, plain):
+    """Put back on its chord every curved chord midpoint whose quads are better for it.
+
+    Where the curve bends sharply within a cell the midpoint on the curve can flatten the quads
+    beside it (measured: the two circles at their coarsest size, θmax 139.2° → 135.0° next to
+    their reflex corners); on the chord the polygon is convex and its quads keep their
+    subdivision angles. Each midpoint is decided by the worst
+    ``min(θ, 180° − θ)`` of the quads that use it (in place on ``xy``; ``vid``, ``plain`` from
+    ``_chord_midpoints``)."""
     uses = np.isin(quads, vid)
     fq = np.flatnonzero(uses.any(axis=1))
     sub = quads[fq]

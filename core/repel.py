@@ -381,7 +381,7 @@ def tilt_moves(
     drop moves that lose clearance. Vectorised over the crossings; returns ``moved`` itself when
     nothing changes, else the updated :class:`Repelled`.
     """
-    from .quadtree import pack
+    from .quadtree import pack, unpack
 
     A, B, X = crossings["A"], crossings["B"], crossings["X"]
     la, lb = crossings["a"], crossings["b"]
@@ -460,17 +460,9 @@ def tilt_moves(
     np.minimum.at(neg_push, gid, np.minimum(req, 0.0))
     push = np.where((pos_push > 0) & (neg_push < 0), 0.0, pos_push + neg_push)
     gkey, gaxis = group // 2, group % 2
-    # Current positions of the corners involved (moved or on the lattice).
-    order = np.argsort(moved.keys)
-    mkeys, mxy = moved.keys[order], moved.xy[order]
     ux = np.unique(gkey)
-    ix, iy = ux // (np.int64(1) << 32), ux % (np.int64(1) << 32)
-    base = grid.xy(ix, iy)
-    cur = base.copy()
-    at = np.minimum(np.searchsorted(mkeys, ux), max(len(mkeys) - 1, 0))
-    if len(mkeys):
-        hit = mkeys[at] == ux
-        cur[hit] = mxy[at[hit]]
+    base = grid.xy(*unpack(ux))
+    cur = _positions(moved, grid, ux)  # moved, or on the lattice
     row = np.searchsorted(ux, gkey)
     new = cur.copy()
     np.add.at(new, (row, gaxis), push)

@@ -29,34 +29,21 @@ from .geometry import cross2
 
 
 def subdivide(
-    poly: Polygons, key_base: int, optimise: bool = False
+    poly: Polygons, key_base: int, optimise: bool = False, centre: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Quads of every polygon.
 
     Returns ``quads (q, 4)`` node keys, ``face (q,)`` polygon index of each quad, and the keys
     and positions ``(n_faces,)``, ``(n_faces, 2)`` of the new centres (keys from ``key_base``).
+    The centres are the vertex averages, optimised with ``optimise`` (``polygon_centres``),
+    unless ``centre`` gives them (the tilt rounds have already searched them).
     """
     n = len(poly.tail)
     if n == 0:
         z = np.zeros((0, 4), np.int64)
         return z, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2))
-    order = np.argsort(poly.node_keys)
-    keys_sorted = poly.node_keys[order]
-    tail_xy = poly.node_xy[order][np.searchsorted(keys_sorted, poly.tail)]
-    cnt = np.bincount(poly.face, minlength=poly.n_faces).astype(np.float64)
-    centre = (
-        np.column_stack(
-            [
-                np.bincount(poly.face, tail_xy[:, 0], minlength=poly.n_faces),
-                np.bincount(poly.face, tail_xy[:, 1], minlength=poly.n_faces),
-            ]
-        )
-        / cnt[:, None]
-    )
-    if optimise:
-        head_xy = poly.node_xy[order][np.searchsorted(keys_sorted, poly.head)]
-        mid_xy = poly.node_xy[order][np.searchsorted(keys_sorted, poly.mid)]
-        centre = _best_centres(centre, poly.face, poly.n_faces, head_xy, mid_xy[poly.nxt], mid_xy)
+    if centre is None:
+        centre = polygon_centres(poly, optimise)
     centre_key = NONGRID + np.int64(key_base) + np.arange(poly.n_faces, dtype=np.int64)
     quads = np.column_stack([poly.head, poly.mid[poly.nxt], centre_key[poly.face], poly.mid])
     return quads, poly.face, centre_key, centre
@@ -73,29 +60,45 @@ def node_lookup(poly: Polygons):
     return xy_of
 
 
-def polygon_worst_angles(poly: Polygons) -> np.ndarray:
-    """``(n_faces,)``: per polygon, the worst ``min(θ, 180° − θ)`` (degrees) of its quads with
-    optimised centres — what ``subdivide(poly, optimise=True)`` will make of it. The tilt
-    rounds (``pipeline``) use it to find polygons whose shape, not a crossing, is the trouble."""
-    if len(poly.tail) == 0:
-        return np.zeros(0)
+def _quad_nodes(poly: Polygons):
+    """Per half-edge, the three fixed corners of its quad ``[v, m1, c, m0]``: ``v``, ``m1``,
+    ``m0`` (``(h, 2)`` each), and each polygon's vertex average ``(n_faces, 2)``."""
     at = node_lookup(poly)
     tail_xy, v, m0 = at(poly.tail), at(poly.head), at(poly.mid)
-    m1 = m0[poly.nxt]
     cnt = np.bincount(poly.face, minlength=poly.n_faces).astype(np.float64)
-    base = (
+    average = (
         np.column_stack(
             [np.bincount(poly.face, tail_xy[:, j], minlength=poly.n_faces) for j in (0, 1)]
         )
         / cnt[:, None]
     )
-    centre = _best_centres(base, poly.face, poly.n_faces, v, m1, m0)
+    return v, m0[poly.nxt], m0, average
+
+
+def polygon_centres(poly: Polygons, optimise: bool) -> np.ndarray:
+    """``(n_faces, 2)``: the vertex averages (the paper's centres), or with ``optimise`` the
+    best centres near them (``_best_centres``)."""
+    v, m1, m0, average = _quad_nodes(poly)
+    if not optimise:
+        return average
+    return _best_centres(average, poly.face, poly.n_faces, v, m1, m0)
+
+
+def polygon_worst_angles(poly: Polygons) -> tuple[np.ndarray, np.ndarray]:
+    """Per polygon, the worst ``min(θ, 180° − θ)`` (degrees, ``(n_faces,)``) of its quads with
+    optimised centres, and those centres ``(n_faces, 2)`` — what
+    ``subdivide(poly, optimise=True)`` makes of it. The tilt rounds (``pipeline``) use it to find
+    polygons whose shape, not a crossing, is the trouble, and hand the centres on."""
+    if len(poly.tail) == 0:
+        return np.zeros(0), np.zeros((0, 2))
+    v, m1, m0, average = _quad_nodes(poly)
+    centre = _best_centres(average, poly.face, poly.n_faces, v, m1, m0)
     score = _CentreScore(poly.face, v, m1, m0)
     worst_cos, _ = score(centre[score.faces])
     out = np.zeros(poly.n_faces)
     out[score.faces] = np.degrees(np.arccos(np.clip(worst_cos, 0.0, 1.0)))
     out[score.faces[worst_cos > 1.0]] = 0.0  # a quad not strictly convex
-    return np.minimum(out, 90.0)
+    return np.minimum(out, 90.0), centre
 
 
 def polygons_bad_at_a_vertex(poly: Polygons) -> int:
@@ -104,15 +107,11 @@ def polygons_bad_at_a_vertex(poly: Polygons) -> int:
     count ``polygon_worst_angles(poly) < 45°`` — without the centre search."""
     if len(poly.tail) == 0:
         return 0
-    at = node_lookup(poly)
-    v, m0 = at(poly.head), at(poly.mid)
-    m1 = m0[poly.nxt]
-    a, _ = _unit(v - m1)
-    b, _ = _unit(v - m0)
-    cos_v = np.abs(np.einsum("ij,ij->i", a, b))
-    deg = np.degrees(np.arccos(np.clip(cos_v, 0.0, 1.0)))
-    bad = (deg < 45.0 - 1e-9) | ~(cross2(m1 - v, m0 - v) > 0)
-    return int(len(np.unique(poly.face[bad])))
+    v, m1, m0, _ = _quad_nodes(poly)
+    score = _CentreScore(poly.face, v, m1, m0)
+    deg = np.degrees(np.arccos(np.clip(score.cos_v, 0.0, 1.0)))
+    bad = (deg < 45.0 - 1e-9) | ~score.convex_v
+    return int(len(np.unique(score.face[bad])))
 
 
 class _CentreScore:
