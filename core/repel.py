@@ -538,7 +538,7 @@ def _cells_kept_in_bound(moved: Repelled, keys, xy, grid, halvings=3):
     """``xy`` for the corners ``keys``, with the moves that spoil a cell around them (a corner
     leaving [TILT_CELL_MIN, 180° − TILT_CELL_MIN] that was inside, or getting worse) halved
     ``halvings`` times and then undone."""
-    from .quadtree import unpack
+    from .quadtree import pack, unpack
 
     kx, ky = unpack(keys)
     before = _positions(moved, grid, keys)
@@ -553,20 +553,13 @@ def _cells_kept_in_bound(moved: Repelled, keys, xy, grid, halvings=3):
         spoilt = worst < np.minimum(worst_before, tol.TILT_CELL_MIN) - 1e-9
         if not spoilt.any():
             break
-        bad = cells[spoilt]
+        bad = pack(cells[spoilt, 0], cells[spoilt, 1])
         in_bad = np.zeros(len(keys), bool)
         for dx in (0, 1):
             for dy in (0, 1):
-                in_bad |= _member(np.column_stack([kx - dx, ky - dy]), bad)
+                in_bad |= np.isin(pack(kx - dx, ky - dy), bad)
         xy[in_bad] = before[in_bad] if attempt == halvings else (xy[in_bad] + before[in_bad]) / 2
     return xy
-
-
-def _member(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``(len(a),) bool``: rows of the integer pairs ``a`` that occur in ``b``."""
-    ca = a[:, 0].astype(np.complex128) + 1j * a[:, 1]
-    cb = b[:, 0].astype(np.complex128) + 1j * b[:, 1]
-    return np.isin(ca, cb)
 
 
 def deepen_moves(
