@@ -61,10 +61,14 @@ def _print_report(mesh: QuadMesh, out) -> None:
         worst = int(mesh.origin[ang.min(axis=1).argmin()])
         print(f"worst angle made by: {ORIGIN_NAMES[worst]}", file=out)
     if mesh.stats:
+        st = mesh.stats
         size_note = f"size used {mesh.size:.6g}"
-        if mesh.stats.get("refinements"):
+        if st.get("refinements") and mesh.size < st["size_requested"]:
+            size_note += f" (refined from {st['size_requested']:.6g})"
+        if st.get("size_finest", mesh.size) < mesh.size:
             size_note += (
-                f" (refined {mesh.stats['refinements']}x from {mesh.stats['size_requested']:.6g})"
+                f", refined {st['refinements']}x to {st['size_finest']:.6g} near "
+                f"{st['refined_length']:.6g} of the curves' length"
             )
         print(size_note, file=out)
         times = [(k[2:], v) for k, v in mesh.stats.items() if k.startswith("t_")]

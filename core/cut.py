@@ -141,6 +141,7 @@ def cut(
     tree: shapely.STRtree,
     region_of,
     points: np.ndarray | None = None,
+    chains: np.ndarray | None = None,
 ) -> Polygons:
     """Cut the level-0 ``cells (k, 2)`` near the curves; see the module docstring.
 
@@ -149,8 +150,12 @@ def cut(
     vertex parameters, left/right regions); ``feature (V,) bool`` the vertices kept exactly;
     ``region_of(xy)`` the region holding each point (−1 outside); ``points (p, 2)`` the
     isolated points, which with the free ends of hanging curves are split as in Fig. 6.
+    ``chains (n_chains,) bool`` are the chains this cut meshes (default all): the others lie
+    in other bands (local refinement, ``pipeline``), far from ``cells``, so a closed one that
+    crosses none of these cells is not a loop inside a cell.
     """
     starts, ends, loop_id, closed = curves.starts, curves.ends, curves.chain, curves.closed
+    meshed_loop = closed if chains is None else closed & chains
     s = grid.size
     conflicts: list[tuple] = []
     retry = np.zeros((0, 2, 2))
@@ -211,7 +216,7 @@ def cut(
     loop_first_seg = np.searchsorted(loop_id, np.arange(n_loops))
     seg_counts = np.bincount(loop_id, minlength=n_loops)
     crossings_per_loop = np.bincount(nodes.loop[nodes.is_cross], minlength=n_loops)
-    for lp_i in np.flatnonzero((crossings_per_loop == 0) & closed):
+    for lp_i in np.flatnonzero((crossings_per_loop == 0) & meshed_loop):
         conflicts.append((LOOP_IN_CELL, starts[loop_first_seg[lp_i]][None, :]))
     nodes = nodes.take((crossings_per_loop[nodes.loop] > 0) | ~closed[nodes.loop])
 
@@ -239,7 +244,7 @@ def cut(
                 drop[k] = drop[nxt[k]] = True
         nodes = nodes.take(~drop)
         counts = np.bincount(nodes.loop[nodes.is_cross], minlength=n_loops)
-        for lp_i in np.flatnonzero((counts == 0) & (crossings_per_loop > 0) & closed):
+        for lp_i in np.flatnonzero((counts == 0) & (crossings_per_loop > 0) & meshed_loop):
             conflicts.append((LOOP_IN_CELL, starts[loop_first_seg[lp_i]][None, :]))
         nodes = nodes.take((counts[nodes.loop] > 0) | ~closed[nodes.loop])
         crossings_per_loop = counts

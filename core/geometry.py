@@ -51,3 +51,24 @@ def group_min(groups: np.ndarray, values: np.ndarray, n: int, fill: float = np.i
     out = np.full(n, fill, dtype=np.float64)
     np.minimum.at(out, groups, values)
     return out
+
+
+def components(eu: np.ndarray, ev: np.ndarray, nv: int) -> np.ndarray:
+    """Connected-component label (the smallest vertex of each) of a graph, vectorised.
+
+    Shiloach–Vishkin style: hook the larger root of every edge onto the smaller, then jump
+    pointers until every vertex points at its root; O(log n) rounds, not O(diameter).
+    """
+    parent = np.arange(nv)
+    while True:
+        pu, pv = parent[eu], parent[ev]
+        lo, hi = np.minimum(pu, pv), np.maximum(pu, pv)
+        differ = lo != hi
+        if not differ.any():
+            return parent
+        np.minimum.at(parent, hi[differ], lo[differ])
+        while True:
+            jumped = parent[parent]
+            if np.array_equal(jumped, parent):
+                break
+            parent = jumped

@@ -34,7 +34,8 @@ class QuadMesh:
     quads : (F, 4) int64, counter-clockwise vertex indices
     regions : (F,) int64, region id of each face (0 for a single region)
     boundary_edges : (B, 2) int64, edges used by exactly one quad (oriented as in their quad)
-    size : float, the boundary cell size actually used (smaller than asked after refinement)
+    size : float, the largest boundary cell size used (smaller than asked when every band of
+        curves refined; ``stats["size_finest"]`` is the smallest, where refinement was local)
     stats : dict, per-stage timings (seconds) and counters
     origin : (F,) int8, the stage that made each quad: ``CUT`` (subdivided polygon of a cut
         cell), ``DEFORMED`` (subdivided uncut cell with moved corners), ``TEMPLATE``

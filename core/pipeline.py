@@ -8,13 +8,18 @@
 5. midpoint-subdivide every polygon of D                 (subdivide.py, §2.3)
 6. mesh the other leaves with the 2-ref templates        (templates.py, §2.4)
 
-D is found before the tree: repelling and cutting depend only on the curves and the level-0
-lattice, so the tree can be built once with every D cell and its side neighbours at level 0
-(constraints C1 and C2 of the notes hold by construction). Where the cut is not resolved at the
-cell size (curves closer than about a cell, a curve tighter than a cell, two sharp vertices in
-one cell), the boundary cell size is halved and the stages rerun, down to ``min_size``. The
-refinement is global along the boundary: C1 keeps every subdivided cell at one level (see
-``docs/design.md``).
+D is found before the tree: repelling and cutting depend only on the curves and the lattice, so
+the tree can be built once with every D cell and its side neighbours as required leaves
+(constraints C1 and C2 of the notes hold by construction).
+
+Refinement is local to *bands*: the curves (chains and isolated points) closer than
+``BAND_GAP`` cells to each other. Where the cut is not resolved at the cell size (curves closer
+than about a cell, a curve tighter than a cell, two sharp vertices in one cell), the band
+holding the trouble gets half the cell size and is cut again, down to ``min_size``; the other
+bands keep theirs. All curves at one depth (number of halvings) are cut together on that depth's
+lattice, which nests in the finest one; the tree then takes each depth's D cells at their own
+level, and the graded template cells make the transitions between bands. Inside a band C1 still
+holds: every subdivided cell of a band is at one level (``docs/design.md`` section 6).
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from .errors import (
     TooManyElementsError,
     UnresolvedFeatureError,
 )
-from .geometry import cross2, segment_tree
+from .geometry import components, cross2, segment_tree
 from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
 from .quality import corner_angles
@@ -50,6 +55,7 @@ from .templates import template_quads
 log = logging.getLogger(__name__)
 
 NOT_CONVEX = "a polygon around a sharp corner came out non-convex"
+GRADED_INTO = "a finer part of the boundary grades into these cells"
 
 #: How many times a cut whose chords pass too close to cell corners is retried at the same size,
 #: with those chords added to the repelling geometry, before the size is halved.
@@ -94,7 +100,8 @@ def quad_mesh(
         (ALGORITHM_NOTES.md E); better angles, about a third more time (docs/angle-bound.md).
     min_size : float, optional
         Smallest cell size refinement may reach (default s / 64). Refinement halves the cell
-        size of the whole boundary band (constraint C1), and stops early at ``max_elements``.
+        size of the band of curves (those within ``BAND_GAP`` cells of each other) where the
+        cut is not resolved, and stops early at ``max_elements``.
     max_elements : int
         Refuse, before any work, a request estimated to exceed this many quads.
     progress : callable(stage, fraction), optional
@@ -120,56 +127,160 @@ def quad_mesh(
     tree = segment_tree(curves.starts, curves.ends)
     region_of = _region_locator(dom)
 
-    s = float(size)
-    attempts = []
+    bands = _Bands.of(dom)
+    base = quadtree.grid_for(dom.bounds, float(size))
+    settings = _Settings(repel, delta, grading, sharp_angle, quality)
+    timer = _Timer(progress)
+    depth = np.zeros(bands.n, np.int64)  # halvings of the cell size, per chain and point
+    cuts: dict[int, tuple[bytes, object]] = {}  # depth -> (its curves, their cut), reused
     while True:
-        result = _mesh_at(
-            dom,
-            s,
-            curves,
-            curves.features(sharp_angle, s),
-            tree,
-            region_of,
-            repel,
-            delta,
-            grading,
-            quality,
-            progress,
-        )
-        if isinstance(result, QuadMesh):
-            break
-        attempts.append((s, result))
-        reason, where = result[0][0], result[0][1][0]
-        finer = _estimate_elements(dom, s / 2.0)
-        if finer > max_elements:
-            raise TooManyElementsError(
-                f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved at cell size "
-                f"{s:.6g} ({reason}); refining further would give about {finer:,.0f} quads, more "
-                f"than max_elements={max_elements:,}. Raise max_elements, or simplify the curve "
-                "there"
-            )
-        if s / 2.0 < min_size * (1.0 - 1e-12):
-            raise UnresolvedFeatureError(
-                f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved even at cell "
-                f"size {s:.6g} (min_size {min_size:.6g}): {reason}. Lower size or min_size, or "
-                "simplify the curve there"
-            )
-        log.info("not resolved at size %.6g near %s (%s); refining", s, where, reason)
-        s /= 2.0
+        failed = None
+        levels = []
+        for d in np.unique(depth).tolist():
+            here = depth == d
+            if d not in cuts or cuts[d][0] != here.tobytes():
+                got = _cut_level(
+                    dom, base, d, here, bands, curves, tree, region_of, settings, timer
+                )
+                cuts[d] = (here.tobytes(), got)
+            got = cuts[d][1]
+            if not isinstance(got, _LevelCut):
+                failed = (got, d)
+                break
+            levels.append(got)
+        if failed is None:
+            result = _finish(dom, base, levels, region_of, settings, timer)
+            if isinstance(result, QuadMesh):
+                break
+            failed = result
+        depth = _refined(dom, base, bands, depth, *failed, min_size, max_elements)
     stats = dict(result.stats)
     stats["t_validate"] = t_validate
     stats["t_total"] = time.perf_counter() - t_start
-    stats["refinements"] = len(attempts)
+    stats["refinements"] = int(depth.max())
     stats["size_requested"] = float(size)
+    stats["size_finest"] = base.size / 2.0 ** int(depth.max())
+    stats["refined_length"] = float(bands.length[depth > 0].sum())
     return QuadMesh(
         result.vertices,
         result.quads,
         result.regions,
         result.boundary_edges,
-        s,
+        result.size,
         stats,
         result.origin,
     )
+
+
+@dataclass(frozen=True)
+class _Settings:
+    repel: str
+    delta: float
+    grading: int
+    sharp_angle: float
+    quality: str
+
+
+@dataclass(frozen=True)
+class _Bands:
+    """The domain's curves as items refined independently: its chains, then its isolated points.
+
+    Items closer than ``BAND_GAP`` cells of their size form one band (``band_of``); a band whose
+    cut fails is refined as a whole, the others keep their size (local refinement).
+    """
+
+    geoms: np.ndarray  # (n,) shapely geometries
+    n_chains: int
+    length: np.ndarray  # (n,) curve length of each item (0 for a point)
+
+    @classmethod
+    def of(cls, dom: ValidDomain) -> _Bands:
+        arr = dom.arrangement
+        lines = [
+            shapely.linestrings(np.vstack([c, c[:1]]) if closed else c)
+            for c, closed in zip(arr.chains, arr.closed)
+        ]
+        points = list(shapely.points(np.reshape(dom.points, (-1, 2))))
+        geoms = np.array(lines + points, dtype=object)
+        return cls(geoms, len(lines), np.asarray(shapely.length(geoms), np.float64))
+
+    @property
+    def n(self) -> int:
+        return len(self.geoms)
+
+    def nearest(self, at: np.ndarray) -> np.ndarray:
+        """``(k,)``: the item nearest to each point of ``at (k, 2)``."""
+        pair = shapely.STRtree(self.geoms).query_nearest(shapely.points(at), all_matches=False)
+        out = np.empty(len(at), np.int64)
+        out[pair[0]] = pair[1]
+        return out
+
+    def band_of(self, active: np.ndarray, at: np.ndarray, gap: float) -> np.ndarray:
+        """``(n,) bool``: the items of the bands (among ``active`` items, grouped at ``gap``)
+        that hold the item nearest to each point of ``at (k, 2)``."""
+        idx = np.flatnonzero(active)
+        sub = self.geoms[idx]
+        t = shapely.STRtree(sub)
+        a, b = t.query(sub, predicate="dwithin", distance=gap)
+        label = components(a.astype(np.int64), b.astype(np.int64), len(idx))
+        nearest = t.query_nearest(shapely.points(at))[1]
+        out = np.zeros(self.n, bool)
+        out[idx[np.isin(label, label[nearest])]] = True
+        return out
+
+
+@dataclass(frozen=True)
+class _LevelCut:
+    """The cut (and tilt) of every curve at one depth: cell size ``grid.size``."""
+
+    depth: int
+    grid: Grid
+    polys: object  # cut.Polygons
+    moved: object  # repel.Repelled
+    centres: np.ndarray | None
+
+
+def _level_grid(base: Grid, depth: int) -> Grid:
+    """``base`` with its cells halved ``depth`` times: same origin, so the lattices nest."""
+    return Grid(origin=base.origin, size=base.size / 2.0**depth, levels=base.levels + depth)
+
+
+def _refined(dom, base, bands, depth, conflicts, at_depth, min_size, max_elements):
+    """``depth`` with the bands that hold ``conflicts`` (a list of ``(reason, xy)``, found at
+    ``at_depth``) one halving deeper; raises when that passes ``min_size`` or
+    ``max_elements``."""
+    reason, where = conflicts[0][0], np.reshape(conflicts[0][1], (-1, 2))[0]
+    at = np.concatenate([np.reshape(xy, (-1, 2)) for _, xy in conflicts])
+    if at_depth is None:  # found after the depths were joined: the nearest curve's depth
+        nearest = bands.nearest(at)
+        at_depth = int(depth[nearest[0]])
+        at = at[depth[nearest] == at_depth]
+    s = base.size / 2.0**at_depth
+    band = bands.band_of(depth == at_depth, at, tol.BAND_GAP * s)
+    deeper = np.where(band, at_depth + 1, depth)
+    finer = _estimate_elements(dom, base.size, float((bands.length * 2.0**deeper).sum()))
+    if finer > max_elements:
+        raise TooManyElementsError(
+            f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved at cell size "
+            f"{s:.6g} ({reason}); refining further would give about {finer:,.0f} quads, more "
+            f"than max_elements={max_elements:,}. Raise max_elements, or simplify the curve "
+            "there"
+        )
+    if s / 2.0 < min_size * (1.0 - 1e-12):
+        raise UnresolvedFeatureError(
+            f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved even at cell "
+            f"size {s:.6g} (min_size {min_size:.6g}): {reason}. Lower size or min_size, or "
+            "simplify the curve there"
+        )
+    log.info(
+        "not resolved at size %.6g near %s (%s); refining %d of %d curves",
+        s,
+        where,
+        reason,
+        int(band.sum()),
+        bands.n,
+    )
+    return deeper
 
 
 def _check_options(dom, size, repel, delta, grading, sharp_angle, min_size, max_elements):
@@ -200,14 +311,16 @@ def estimate_elements(domain: Domain | ValidDomain, size: float | None = None) -
     return _estimate_elements(dom, dom.extent / 40.0 if size is None else size)
 
 
-def _estimate_elements(dom: ValidDomain, size: float) -> float:
+def _estimate_elements(dom: ValidDomain, size: float, refined_length: float | None = None) -> float:
     """A generous estimate of the quad count, from the curves' length and the enclosed area.
 
     Measured on the samples, a mesh has 9–14 quads per boundary cell (length / size), slowly
     growing with the graded interior (log of area / (length × size)); this takes 16 and a
-    generous log term, so it overestimates by about 1.5–2.5×.
+    generous log term, so it overestimates by about 1.5–2.5×. ``refined_length`` is the sum of
+    each curve's length times 2**(its halvings of ``size``), when refinement is local.
     """
-    per_length = dom.perimeter / size
+    length = dom.perimeter if refined_length is None else refined_length
+    per_length = length / size
     depth = math.log2(1.0 + dom.area / max(dom.perimeter * size, 1e-300))
     return 16.0 * per_length * (1.0 + 0.1 * depth)
 
@@ -623,16 +736,22 @@ def _with_corner_cells(cells: np.ndarray, moved_keys: np.ndarray) -> np.ndarray:
     return np.unique(np.concatenate([cells, around]), axis=0)
 
 
-def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, quality, progress):
-    """One attempt at boundary cell size ``s``: a QuadMesh, or the conflict positions."""
-    timer = _Timer(progress)
-    grid = quadtree.grid_for(dom.bounds, s)
-    d = delta * s
+def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, timer):
+    """Repel, cut (and tilt) the curves ``here`` (items of ``bands``) at depth ``d``: a
+    ``_LevelCut``, or the conflicts (a list of ``(reason, xy)``) where it is not resolved."""
+    grid = _level_grid(base, d)
+    s = grid.size
+    delta = settings.delta
+    d_abs = delta * s
+    chains = here[: bands.n_chains]
+    points = np.reshape(dom.points, (-1, 2))[here[bands.n_chains :]]
+    on_seg = chains[curves.chain]
     starts, ends = curves.starts, curves.ends
-    cells = _near_cells(grid, starts, ends, tree, d * (1.0 + 1e-6))
+    feature = curves.features(settings.sharp_angle, s) & chains[curves.vchain]
+    cells = _near_cells(grid, starts[on_seg], ends[on_seg], tree, d_abs * (1.0 + 1e-6))
     # Kept vertices and isolated points split their cell and the cells beside it (cut._spokes):
     # the block of cells around them must be cut.
-    around_of = np.concatenate([curves.xy[feature], dom.points])
+    around_of = np.concatenate([curves.xy[feature], points])
     if len(around_of):
         around = quadtree._dilate(grid.cell_of(around_of), 2, grid.n)
         cells = np.unique(np.concatenate([cells, np.column_stack(unpack(around))]), axis=0)
@@ -640,7 +759,7 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
     cx, cy = cells[:, 0], cells[:, 1]
     ck = np.unique(np.concatenate([pack(cx + dx, cy + dy) for dx in (0, 1) for dy in (0, 1)]))
     kx, ky = unpack(ck)
-    pin_keys, pin_xy, stars = _snapped_points(grid, dom.points)
+    pin_keys, pin_xy, stars = _snapped_points(grid, points)
     guides = curves.guides(feature, s, delta)
     if len(stars):
         guides = tuple(np.concatenate([g, pg]) for g, pg in zip(guides, _point_guides(stars, s)))
@@ -658,6 +777,7 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
             tree,
             region_of,
             stars,
+            chains,
         )
 
     for _attempt in range(1 + CHORD_RETRIES):
@@ -668,11 +788,11 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
             ends,
             tree,
             s,
-            repel,
+            settings.repel,
             delta,
             guides=guides,
             features=feature_xy,
-            tips=curves.xy[curves.tip],
+            tips=curves.xy[curves.tip & chains[curves.vchain]],
         )
         kept = feature
         if len(feature_xy):
@@ -701,62 +821,141 @@ def _mesh_at(dom, s, curves, feature, tree, region_of, repel, delta, grading, qu
         guides = (
             np.concatenate([guides[0], polys.retry_segments[:, 0]]),
             np.concatenate([guides[1], polys.retry_segments[:, 1]]),
-            np.concatenate([guides[2], np.full(len(polys.retry_segments), d)]),
+            np.concatenate([guides[2], np.full(len(polys.retry_segments), d_abs)]),
         )
     if polys.conflicts:
         return polys.conflicts
     centres = None
-    if quality == "tilt":
+    if settings.quality == "tilt":
         polys, moved, centres = _tilt_rounds(
             polys, moved, grid, tree, lambda corners: cut_with(corners, kept), (pin_keys, pin_xy)
         )
         timer.lap("tilt", 0.45)
+    return _LevelCut(d, grid, polys, moved, centres)
 
-    dx_, dy_ = unpack(polys.d_cells)
-    nb = np.concatenate(
-        [
-            np.column_stack([dx_ + ox, dy_ + oy])
-            for ox, oy in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
-        ]
-    )
-    leaves = quadtree.build(grid, nb, grading)
+
+def _finish(dom, base, levels, region_of, settings, timer):
+    """The quadtree around every depth's cut cells, their subdivision, the templates and the
+    assembly: a QuadMesh, or ``(conflicts, depth)`` naming the depth whose curves must refine.
+
+    Depth d's lattice nests in the finest one (depth K) with a scale of 2**(K − d): its
+    doubled-lattice keys are scaled onto the finest doubled lattice, and its other keys are
+    offset so that the depths never share one (their cells are apart, ``BAND_GAP``).
+    """
+    finest = max(lc.depth for lc in levels)
+    grid = _level_grid(base, finest)
+    required = {}
+    for lc in levels:
+        dx_, dy_ = unpack(lc.polys.d_cells)
+        required[finest - lc.depth] = np.concatenate(
+            [
+                np.column_stack([dx_ + ox, dy_ + oy])
+                for ox, oy in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
+            ]
+        )
+    leaves, unmet = quadtree.build_leveled(grid, required, settings.grading)
     timer.lap("quadtree", 0.5)
+    for level, keys in sorted(unmet.items(), reverse=True):
+        if len(keys):  # a finer band's grading reached these cells: refine their band too
+            ux, uy = unpack(keys)
+            at = grid.xy((ux + 0.5) * 2**level, (uy + 0.5) * 2**level)
+            return [(GRADED_INTO, at)], finest - level
 
-    extra = polys.node_keys[polys.node_keys >= NONGRID]
-    key_base = int(extra.max() - NONGRID) + 1 if len(extra) else 0
-    sub_quads, sub_face, centre_keys, centre_xy = subdivide(
-        polys, key_base, optimise=quality == "tilt", centre=centres
+    tilt = settings.quality == "tilt"
+    parts = []
+    offset = np.int64(0)
+    for lc in levels:
+        polys = lc.polys
+        extra = polys.node_keys[polys.node_keys >= NONGRID]
+        key_base = int(extra.max() - NONGRID) + 1 if len(extra) else 0
+        sub_quads, sub_face, centre_keys, centre_xy = subdivide(
+            polys, key_base, optimise=tilt, centre=lc.centres
+        )
+        scale = np.int64(1) << np.int64(finest - lc.depth)
+
+        def on_finest(keys, scale=scale, offset=offset):
+            keys = np.asarray(keys, np.int64)
+            lattice = keys < NONGRID
+            kx, ky = unpack(keys)
+            return np.where(lattice, pack(kx * scale, ky * scale), keys + offset)
+
+        d_x, d_y = unpack(polys.d_cells)
+        parts.append(
+            _Nodes(
+                node_keys=on_finest(polys.node_keys),
+                node_xy=polys.node_xy,
+                chord_mid_keys=on_finest(polys.chord_mid_keys),
+                chord_mid_plain=polys.chord_mid_plain,
+                quads=on_finest(sub_quads),
+                centre_keys=on_finest(centre_keys),
+                centre_xy=centre_xy,
+                regions=polys.face_region[sub_face],
+                cut=polys.face_cut[sub_face],
+                d_leaves=pack(d_x * scale, d_y * scale),
+                n_faces=int(polys.n_faces),
+                moved=len(lc.moved.keys),
+            )
+        )
+        offset += np.int64(key_base + polys.n_faces)
+    nodes = _Nodes(
+        **{
+            f: (
+                sum(getattr(p, f) for p in parts)
+                if f in ("n_faces", "moved")
+                else np.concatenate([getattr(p, f) for p in parts])
+            )
+            for f in _Nodes.__dataclass_fields__
+        }
     )
     timer.lap("subdivide", 0.7)
 
     def region_of_lattice(xy):
-        return region_of(grid.origin + xy * s)
+        return region_of(grid.origin + xy * grid.size)
 
     t_quads, t_regions, t_stats = template_quads(
-        leaves, grid.levels, polys.d_cells, region_of_lattice
+        leaves, grid.levels, nodes.d_leaves, region_of_lattice
     )
     timer.lap("templates", 0.9)
 
-    mesh = _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads, quality == "tilt")
+    mesh = _assemble(grid, nodes, nodes.quads, nodes.centre_keys, nodes.centre_xy, t_quads, tilt)
     if isinstance(mesh, np.ndarray):
-        return [(NOT_CONVEX, mesh)]
+        return [(NOT_CONVEX, mesh)], None
     vertices, quads = mesh
     timer.lap("assemble", 1.0)
     stats = dict(timer.stats)
     stats.update(t_stats)
     stats.update(
         {
-            "subdivided_cells": int(len(polys.d_cells)),
-            "polygons": int(polys.n_faces),
+            "subdivided_cells": int(len(nodes.d_leaves)),
+            "polygons": nodes.n_faces,
             "leaves": int(len(leaves)),
-            "moved_corners": int(len(moved.keys)),
+            "moved_corners": nodes.moved,
         }
     )
-    regions = np.concatenate([polys.face_region[sub_face], t_regions]).astype(np.int64)
+    regions = np.concatenate([nodes.regions, t_regions]).astype(np.int64)
     origin = np.concatenate(
-        [np.where(polys.face_cut[sub_face], CUT, DEFORMED), np.full(len(t_quads), TEMPLATE)]
+        [np.where(nodes.cut, CUT, DEFORMED), np.full(len(t_quads), TEMPLATE)]
     ).astype(np.int8)
-    return QuadMesh(vertices, quads, regions, boundary_edges_of(quads), s, stats, origin)
+    coarsest = base.size / 2.0 ** min(lc.depth for lc in levels)
+    return QuadMesh(vertices, quads, regions, boundary_edges_of(quads), coarsest, stats, origin)
+
+
+@dataclass(frozen=True)
+class _Nodes:
+    """What the assembly needs of the subdivided cells, on the finest lattice's keys."""
+
+    node_keys: np.ndarray
+    node_xy: np.ndarray
+    chord_mid_keys: np.ndarray
+    chord_mid_plain: np.ndarray
+    quads: np.ndarray
+    centre_keys: np.ndarray
+    centre_xy: np.ndarray
+    regions: np.ndarray
+    cut: np.ndarray
+    d_leaves: np.ndarray
+    n_faces: int
+    moved: int
 
 
 def _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads, straighten=False):

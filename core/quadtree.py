@@ -13,8 +13,11 @@ corner differ by at most one level, Fig. 3c): if a level-k cell is split, all ei
 around it exist, so every leaf touching its children has level ≤ k. A larger ``grading`` widens
 each ring of equal-size cells, so cells grow more slowly away from the boundary.
 
-Invariant handed on: every required level-0 cell is a leaf; the leaves tile the root square; the
-tree is strongly balanced.
+``build_leveled`` takes required leaves at several levels (local refinement: each band of the
+boundary at its own level) and reports the required cells that grading from finer ones split.
+
+Invariant handed on: every required cell is a leaf, or reported; the leaves tile the root
+square; the tree is strongly balanced.
 """
 
 from __future__ import annotations
@@ -114,19 +117,42 @@ def build(grid: Grid, required: np.ndarray, grading: int = 1) -> Leaves:
         Width, in cells of each level, of the ring of equal-size cells kept around finer ones;
         1 is the strong-balance minimum (fastest growth).
     """
+    return build_leveled(grid, {0: required}, grading)[0]
+
+
+def build_leveled(
+    grid: Grid, required: dict[int, np.ndarray], grading: int = 1
+) -> tuple[Leaves, dict[int, np.ndarray]]:
+    """Build the strongly balanced tree with required leaves at several levels.
+
+    ``required[k]`` are ``(m, 2)`` cells of level k, in units of that level's cells (cell
+    ``(i, j)`` of level k has its lower-left corner at ``(i, j) * 2**k`` finest units). Each
+    required cell's parent is split, so the cell exists; it is a leaf unless a finer required
+    cell nearby forces it to split too (grading). Returns the leaves and, per level, the keys of
+    the required cells that were split (empty where every required cell is a leaf): the caller
+    must resolve those (local refinement makes the coarser cells finer, ``pipeline``).
+    """
     if grading < 1:
         raise ValueError("grading must be >= 1")
-    required = np.unique(pack(required[:, 0], required[:, 1]))
-    rx, ry = unpack(required)
+    want = {}
+    for k, cells in required.items():
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        want[k] = np.unique(pack(cells[:, 0], cells[:, 1]))
     split = {}
-    cur = np.unique(pack(rx // 2, ry // 2))  # split level-1 cells
-    split[1] = cur
-    for k in range(1, grid.levels):
-        cx, cy = unpack(split[k])
-        ring = _dilate(np.column_stack([cx, cy]), grading, grid.n >> k)
-        px, py = unpack(ring)
-        split[k + 1] = np.unique(pack(px // 2, py // 2))
+    for k in range(0, grid.levels):
+        parts = []
+        if k in want:
+            wx, wy = unpack(want[k])
+            parts.append(pack(wx // 2, wy // 2))
+        if k >= 1 and len(split[k]):
+            cx, cy = unpack(split[k])
+            ring = _dilate(np.column_stack([cx, cy]), grading, grid.n >> k)
+            px, py = unpack(ring)
+            parts.append(pack(px // 2, py // 2))
+        split[k + 1] = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)
     split[grid.levels] = np.array([0], dtype=np.int64)  # the root always splits
+    split[0] = np.zeros(0, np.int64)  # level-0 cells never split
+    unmet = {k: w[np.isin(w, split[k])] for k, w in want.items()}
 
     out_x, out_y, out_l = [], [], []
     for k in range(0, grid.levels):
@@ -142,4 +168,5 @@ def build(grid: Grid, required: np.ndarray, grading: int = 1) -> Leaves:
         out_x.append(cx * w)
         out_y.append(cy * w)
         out_l.append(np.full(len(cx), k, dtype=np.int64))
-    return Leaves(ix=np.concatenate(out_x), iy=np.concatenate(out_y), level=np.concatenate(out_l))
+    leaves = Leaves(ix=np.concatenate(out_x), iy=np.concatenate(out_y), level=np.concatenate(out_l))
+    return leaves, unmet

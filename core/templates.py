@@ -41,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cut import grid_key
+from .geometry import components
 from .quadtree import Leaves, pack
 
 # Local nodes and their doubled-lattice offsets (in units of the leaf width).
@@ -96,7 +97,8 @@ def template_quads(
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """Quads of every template leaf inside the domain, as doubled-lattice node keys ``(q, 4)``.
 
-    ``d_cells`` are the packed keys of the subdivided level-0 cells; ``region_of(xy)`` gives the
+    ``d_cells`` are the packed lower-left corners (finest units) of the subdivided leaves, which
+    must be leaves of ``leaves`` (at any level: local refinement); ``region_of(xy)`` gives the
     region holding each lattice-unit point (−1 outside). Returns the quads, their regions and
     statistics.
     """
@@ -104,7 +106,8 @@ def template_quads(
     ix, iy, lv = leaves.ix[order], leaves.iy[order], leaves.level[order]
     keys = pack(ix, iy)
     w = np.left_shift(np.int64(1), lv)
-    is_d = (lv == 0) & np.isin(keys, d_cells)
+    is_d = np.isin(keys, d_cells)  # leaves tile the root: no two share a lower-left corner
+    assert is_d.sum() == len(np.unique(d_cells)), "a subdivided cell is not a quadtree leaf"
     centre = np.column_stack([ix + w / 2, iy + w / 2])
     region = np.full(len(ix), -1, np.int64)
     cand = np.flatnonzero(~is_d)
@@ -214,7 +217,7 @@ def _forest_tjoin(eu, ev, parity, n):
     """Edges of a BFS spanning forest whose toggling makes every vertex even (vertex n = ground)."""
     nv = n + 1
     m = len(eu)
-    lab = _components(eu, ev, nv)
+    lab = components(eu, ev, nv)
     roots = np.flatnonzero(lab == np.arange(nv))
     ground_comp = lab[n]
     roots = np.where(roots == ground_comp, n, roots)
@@ -258,24 +261,3 @@ def _forest_tjoin(eu, ev, parity, n):
     bad = par[:n] == 1
     assert not bad.any(), "hanging-node pairing failed: a component has an odd number of odd leaves"
     return take
-
-
-def _components(eu, ev, nv):
-    """Connected-component label (the smallest vertex of each) of a graph, vectorised.
-
-    Shiloach–Vishkin style: hook the larger root of every edge onto the smaller, then jump
-    pointers until every vertex points at its root; O(log n) rounds, not O(diameter).
-    """
-    parent = np.arange(nv)
-    while True:
-        pu, pv = parent[eu], parent[ev]
-        lo, hi = np.minimum(pu, pv), np.maximum(pu, pv)
-        differ = lo != hi
-        if not differ.any():
-            return parent
-        np.minimum.at(parent, hi[differ], lo[differ])
-        while True:
-            jumped = parent[parent]
-            if np.array_equal(jumped, parent):
-                break
-            parent = jumped

@@ -162,3 +162,11 @@ DEEPEN_STEP = 0.1
 #: [TILT_CELL_MIN, 180° − TILT_CELL_MIN] degrees (unless it was outside already): such a corner
 #: is a corner of a polygon, and so the angle of the quad there.
 TILT_CELL_MIN = 45.0
+
+#: Curves (chains and isolated points) closer than this many cells of their size form one band,
+#: refined together (local refinement, docs/design.md section 6). A band's subdivided cells and
+#: their side neighbours reach about 3.5 cells from its curves (the δ-near cells, the block
+#: around kept vertices, one ring of neighbours), so bands this far apart never share a cell, and
+#: a finer band's graded ring seldom reaches a coarser band's cells (the quadtree reports it when
+#: it does, and the coarser band is refined too).
+BAND_GAP = 8.0

@@ -62,7 +62,9 @@ def main() -> None:
         worst = ORIGIN_NAMES[int(mesh.origin[corner_angles(mesh.corners()).min(axis=1).argmin()])]
         mesh.write(OUT / f"{name}.png")
         mesh.write(OUT / f"{name}.json")
-        used = f"{mesh.size:.4g}" + (f" (asked {size:.4g})" if mesh.stats["refinements"] else "")
+        used = f"{mesh.size:.4g}" + (f" (asked {size:.4g})" if mesh.size < size else "")
+        if mesh.stats["size_finest"] < mesh.size:
+            used += f", locally {mesh.stats['size_finest']:.4g}"
         ref = ", ".join(str(x) for x in paper) if paper else ""
         print(
             f"| {name} | {used} | {q['v']} | {q['E']} | {q['theta_min']:.1f}° | "
