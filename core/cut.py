@@ -58,6 +58,7 @@ CROWDED_FEATURE = "sharp corners are too close to each other or to other curves"
 LOOP_IN_CELL = "a loop is smaller than a cell"
 EXCURSION = "a curve dips in and out of a cell through one side"
 NUMERIC = "the curve crossings are numerically ambiguous"
+OTHER_BAND = "curves meshed at two cell sizes come too close"
 CHORD_NEAR_CORNER = "a chord across a bend passes too close to a cell corner"
 
 
@@ -151,8 +152,9 @@ def cut(
     ``region_of(xy)`` the region holding each point (−1 outside); ``points (p, 2)`` the
     isolated points, which with the free ends of hanging curves are split as in Fig. 6.
     ``chains (n_chains,) bool`` are the chains this cut meshes (default all): the others lie
-    in other bands (local refinement, ``pipeline``), far from ``cells``, so a closed one that
-    crosses none of these cells is not a loop inside a cell.
+    in other bands (local refinement, ``pipeline``), so a closed one that crosses none of these
+    cells is not a loop inside a cell, and one that crosses a side fails the cut
+    (``OTHER_BAND``: the bands are too close to have two sizes).
     """
     starts, ends, loop_id, closed = curves.starts, curves.ends, curves.chain, curves.closed
     meshed_loop = closed if chains is None else closed & chains
@@ -187,6 +189,12 @@ def cut(
     oA, oB = _orient(P, Q, A), _orient(P, Q, B)
     hit = (lp != lq) & (np.sign(oA) != np.sign(oB)) & (oA != 0) & (oB != 0)
     si, gj, oP, oQ, A, B, P, Q = si[hit], gj[hit], oP[hit], oQ[hit], A[hit], B[hit], P[hit], Q[hit]
+    if chains is not None and not chains[loop_id[gj]].all():
+        # A curve of another band reaches these cells: the bands are too close for two sizes.
+        foreign = ~chains[loop_id[gj]]
+        u_f = oP[foreign] / (oP[foreign] - oQ[foreign])
+        at = P[foreign] + u_f[:, None] * (Q[foreign] - P[foreign])
+        return _failed([(OTHER_BAND, at)])
     u = oP / (oP - oQ)
     cx = P + u[:, None] * (Q - P)
     e = B - A

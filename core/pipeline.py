@@ -35,7 +35,7 @@ import shapely
 
 from . import quadtree
 from . import tolerances as tol
-from .cut import CLOSE_CURVES, CROWDED_FEATURE, NONGRID, cut
+from .cut import CLOSE_CURVES, CROWDED_FEATURE, NONGRID, OTHER_BAND, cut
 from .domain import Domain, ValidDomain
 from .errors import (
     Cancelled,
@@ -251,6 +251,11 @@ def _refined(dom, base, bands, depth, conflicts, at_depth, min_size, max_element
     ``max_elements``."""
     reason, where = conflicts[0][0], np.reshape(conflicts[0][1], (-1, 2))[0]
     at = np.concatenate([np.reshape(xy, (-1, 2)) for _, xy in conflicts])
+    if reason == OTHER_BAND:  # a coarser band's curve reaches finer cells: that band refines
+        foreign = bands.nearest(at)
+        if depth[foreign].min() < at_depth:
+            at_depth = int(depth[foreign].min())
+            at = at[depth[foreign] == at_depth]
     if at_depth is None:  # found after the depths were joined: the nearest curve's depth
         nearest = bands.nearest(at)
         at_depth = int(depth[nearest[0]])
@@ -840,7 +845,8 @@ def _finish(dom, base, levels, region_of, settings, timer):
 
     Depth d's lattice nests in the finest one (depth K) with a scale of 2**(K − d): its
     doubled-lattice keys are scaled onto the finest doubled lattice, and its other keys are
-    offset so that the depths never share one (their cells are apart, ``BAND_GAP``).
+    offset so that the depths never share one (their cells are apart: the cut refuses another
+    band's curve, ``OTHER_BAND``, and the tree reports cells graded into, ``GRADED_INTO``).
     """
     finest = max(lc.depth for lc in levels)
     grid = _level_grid(base, finest)

@@ -164,9 +164,10 @@ DEEPEN_STEP = 0.1
 TILT_CELL_MIN = 45.0
 
 #: Curves (chains and isolated points) closer than this many cells of their size form one band,
-#: refined together (local refinement, docs/design.md section 6). A band's subdivided cells and
-#: their side neighbours reach about 3.5 cells from its curves (the δ-near cells, the block
-#: around kept vertices, one ring of neighbours), so bands this far apart never share a cell, and
-#: a finer band's graded ring seldom reaches a coarser band's cells (the quadtree reports it when
-#: it does, and the coarser band is refined too).
-BAND_GAP = 8.0
+#: refined together (local refinement, docs/design.md section 6). Bands further apart may have
+#: different sizes. Closer than the cells of two sizes reach (about 3.5 coarse cells for the
+#: coarse band, 2 for the finer one and its graded ring), the two would share cells: the cut
+#: reports a curve of another band in its cells and the tree reports a coarse cell that a finer
+#: one grades into, and the coarser band is refined too. 4 keeps both reports rare (measured:
+#: never on the samples; the lake at 1/700 of its extent meshes 7.8 % fewer quads than with 8).
+BAND_GAP = 4.0

@@ -101,3 +101,17 @@ def test_a_finer_band_grading_into_a_coarser_one_refines_it(quality, monkeypatch
     assert_valid_mesh(mesh, domain)
     assert "grades into these cells" in caplog.text
     assert mesh.size < 0.1  # the neighbouring circle refined too
+
+
+@pytest.mark.parametrize("quality", ["paper", "tilt"])
+def test_a_coarse_curve_in_finer_cells_refines_its_band(quality, monkeypatch, caplog):
+    """With bands allowed far closer than a cell (BAND_GAP 0.5), a circle 0.1 from the strip's
+    outline is a band of its own: the strip's refined cells then hold a piece of that circle,
+    the cut reports it, and the circle is refined with the strip rather than meshed twice."""
+    monkeypatch.setattr(tol, "BAND_GAP", 0.5)
+    domain = core.Domain(curves=[*_strip_curves(), _circle(2.1)]).validated()
+    with caplog.at_level(logging.INFO, logger="core.pipeline"):
+        mesh = core.quad_mesh(domain, size=0.1, quality=quality)
+    assert_valid_mesh(mesh, domain)
+    assert "two cell sizes" in caplog.text
+    assert mesh.size < 0.1
