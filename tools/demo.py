@@ -73,6 +73,7 @@ def main() -> None:
         )
     features_picture(OUT / "features.png")
     angles_picture(OUT / "angles.png")
+    refinement_picture(OUT / "refinement.png")
     print(f"\npictures and meshes in {OUT.relative_to(ROOT)}/")
 
 
@@ -155,6 +156,52 @@ def angles_picture(path: Path) -> None:
         h.set_xlabel("quad corner angle (degrees)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def _strip_and_circle():
+    """A unit circle with a hole 0.005 from it at (1, 0), and a unit circle 3 units away."""
+    import numpy as np
+
+    t = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
+
+    def circle(x, r=1.0):
+        return np.column_stack([x + r * np.cos(t), r * np.sin(t)])
+
+    return core.Domain(curves=[circle(0.0), circle(0.495, 0.5)[::-1], circle(5.0)]).validated()
+
+
+def refinement_picture(path: Path) -> None:
+    """docs/images/refinement.png: local refinement (the far circle keeps the requested size)
+    above refining everywhere to the strip's size; quads shaded by their size."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.collections import PolyCollection
+
+    domain = _strip_and_circle()
+    local = core.quad_mesh(domain, size=0.1)
+    finest = local.stats["size_finest"]
+    everywhere = core.quad_mesh(domain, size=finest)
+    fig, axes = plt.subplots(2, 1, figsize=(11, 6.4))
+    for ax, mesh, label in (
+        (axes[0], local, f"size 0.1, refined to {finest:g} only along the strip"),
+        (axes[1], everywhere, f"size {finest:g} everywhere"),
+    ):
+        c = mesh.corners()
+        x, y = c[..., 0], c[..., 1]
+        area = 0.5 * np.abs((x * np.roll(y, -1, axis=1) - y * np.roll(x, -1, axis=1)).sum(axis=1))
+        shade = np.clip(np.log2(np.sqrt(area) / (finest / 4)) / 6.0, 0.0, 1.0)
+        colours = plt.cm.Blues(0.15 + 0.6 * shade)
+        ax.add_collection(PolyCollection(c, facecolors=colours, edgecolors="k", linewidths=0.12))
+        ax.set_aspect("equal")
+        ax.autoscale_view()
+        ax.set_axis_off()
+        ax.set_title(f"{label}: {mesh.n_quads:,} quads")
+    fig.tight_layout(pad=0.8)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
