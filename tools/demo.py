@@ -77,6 +77,22 @@ def main() -> None:
     print(f"\npictures and meshes in {OUT.relative_to(ROOT)}/")
 
 
+def _frame(ax, title: str) -> None:
+    """A mesh panel: equal axes fitted to the mesh, no ticks, a title."""
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_axis_off()
+    ax.set_title(title)
+
+
+def _save(fig, path: Path, pad: float, dpi: int) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout(pad=pad)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
 def features_picture(path: Path) -> None:
     """Four feature samples side by side: the curves in red, each region its own colour."""
     import matplotlib
@@ -103,13 +119,8 @@ def features_picture(path: Path) -> None:
             ax.plot(xy[:, 0], xy[:, 1], color="#c0392b", lw=1.2)
         if len(domain.points):
             ax.plot(domain.points[:, 0], domain.points[:, 1], "o", color="#c0392b", ms=3)
-        ax.set_aspect("equal")
-        ax.autoscale_view()
-        ax.set_axis_off()
-        ax.set_title(f"{name}: {q['E']} quads, θ ∈ [{q['theta_min']:.0f}°, {q['theta_max']:.0f}°]")
-    fig.tight_layout(pad=1.5)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
+        _frame(ax, f"{name}: {q['E']} quads, θ ∈ [{q['theta_min']:.0f}°, {q['theta_max']:.0f}°]")
+    _save(fig, path, 1.5, 90)
 
 
 #: docs/images/angles.png: the flower meshed by both variants, size as a fraction of its extent.
@@ -140,12 +151,10 @@ def angles_picture(path: Path) -> None:
         ax.add_collection(
             PolyCollection(mesh.corners(), facecolors=colours, edgecolors="k", linewidths=0.25)
         )
-        ax.set_aspect("equal")
-        ax.autoscale_view()
-        ax.set_axis_off()
-        ax.set_title(
+        _frame(
+            ax,
             f'quality="{quality}": {len(mesh.quads)} quads, θ ∈ [{ang.min():.1f}°, '
-            f"{ang.max():.1f}°]\n{int(outside.sum())} quads outside [45°, 135°] (red)"
+            f"{ang.max():.1f}°]\n{int(outside.sum())} quads outside [45°, 135°] (red)",
         )
         h = axes[1, col]
         h.hist(ang.ravel(), bins=np.arange(0, 181, 2.5), color="#555")
@@ -196,13 +205,8 @@ def refinement_picture(path: Path) -> None:
         shade = np.clip(np.log2(np.sqrt(area) / (finest / 4)) / 6.0, 0.0, 1.0)
         colours = plt.cm.Blues(0.15 + 0.6 * shade)
         ax.add_collection(PolyCollection(c, facecolors=colours, edgecolors="k", linewidths=0.12))
-        ax.set_aspect("equal")
-        ax.autoscale_view()
-        ax.set_axis_off()
-        ax.set_title(f"{label}: {mesh.n_quads:,} quads")
-    fig.tight_layout(pad=0.8)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+        _frame(ax, f"{label}: {mesh.n_quads:,} quads")
+    _save(fig, path, 0.8, 110)
 
 
 if __name__ == "__main__":
