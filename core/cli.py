@@ -63,7 +63,7 @@ def _print_report(mesh: QuadMesh, out) -> None:
     if mesh.stats:
         st = mesh.stats
         size_note = f"size used {mesh.size:.6g}"
-        if st.get("refinements") and mesh.size < st["size_requested"]:
+        if mesh.size < st.get("size_requested", mesh.size):
             size_note += f" (refined from {st['size_requested']:.6g})"
         if st.get("size_finest", mesh.size) < mesh.size:
             size_note += (

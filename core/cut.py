@@ -189,14 +189,11 @@ def cut(
     oA, oB = _orient(P, Q, A), _orient(P, Q, B)
     hit = (lp != lq) & (np.sign(oA) != np.sign(oB)) & (oA != 0) & (oB != 0)
     si, gj, oP, oQ, A, B, P, Q = si[hit], gj[hit], oP[hit], oQ[hit], A[hit], B[hit], P[hit], Q[hit]
-    if chains is not None and not chains[loop_id[gj]].all():
-        # A curve of another band reaches these cells: the bands are too close for two sizes.
-        foreign = ~chains[loop_id[gj]]
-        u_f = oP[foreign] / (oP[foreign] - oQ[foreign])
-        at = P[foreign] + u_f[:, None] * (Q[foreign] - P[foreign])
-        return _failed([(OTHER_BAND, at)])
     u = oP / (oP - oQ)
     cx = P + u[:, None] * (Q - P)
+    if chains is not None and not chains[loop_id[gj]].all():
+        # A curve of another band reaches these cells: the bands are too close for two sizes.
+        return _failed([(OTHER_BAND, cx[~chains[loop_id[gj]]])])
     e = B - A
     t = np.einsum("ij,ij->i", cx - A, e) / np.einsum("ij,ij->i", e, e)
     enters_left = cross2(e, Q - P) > 0

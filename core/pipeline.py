@@ -149,7 +149,7 @@ def quad_mesh(
                 break
             levels.append(got)
         if failed is None:
-            result = _finish(dom, base, levels, region_of, settings, timer)
+            result = _finish(base, levels, region_of, settings, timer)
             if isinstance(result, QuadMesh):
                 break
             failed = result
@@ -192,6 +192,7 @@ class _Bands:
     geoms: np.ndarray  # (n,) shapely geometries
     n_chains: int
     length: np.ndarray  # (n,) curve length of each item (0 for a point)
+    tree: shapely.STRtree  # over ``geoms``
 
     @classmethod
     def of(cls, dom: ValidDomain) -> _Bands:
@@ -202,7 +203,8 @@ class _Bands:
         ]
         points = list(shapely.points(np.reshape(dom.points, (-1, 2))))
         geoms = np.array(lines + points, dtype=object)
-        return cls(geoms, len(lines), np.asarray(shapely.length(geoms), np.float64))
+        length = np.asarray(shapely.length(geoms), np.float64)
+        return cls(geoms, len(lines), length, shapely.STRtree(geoms))
 
     @property
     def n(self) -> int:
@@ -210,7 +212,7 @@ class _Bands:
 
     def nearest(self, at: np.ndarray) -> np.ndarray:
         """``(k,)``: the item nearest to each point of ``at (k, 2)``."""
-        pair = shapely.STRtree(self.geoms).query_nearest(shapely.points(at), all_matches=False)
+        pair = self.tree.query_nearest(shapely.points(at), all_matches=False)
         out = np.empty(len(at), np.int64)
         out[pair[0]] = pair[1]
         return out
@@ -234,7 +236,6 @@ class _LevelCut:
     """The cut (and tilt) of every curve at one depth: cell size ``grid.size``."""
 
     depth: int
-    grid: Grid
     polys: object  # cut.Polygons
     moved: object  # repel.Repelled
     centres: np.ndarray | None
@@ -836,10 +837,10 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
             polys, moved, grid, tree, lambda corners: cut_with(corners, kept), (pin_keys, pin_xy)
         )
         timer.lap("tilt", 0.45)
-    return _LevelCut(d, grid, polys, moved, centres)
+    return _LevelCut(d, polys, moved, centres)
 
 
-def _finish(dom, base, levels, region_of, settings, timer):
+def _finish(base, levels, region_of, settings, timer):
     """The quadtree around every depth's cut cells, their subdivision, the templates and the
     assembly: a QuadMesh, or ``(conflicts, depth)`` naming the depth whose curves must refine.
 
@@ -898,20 +899,11 @@ def _finish(dom, base, levels, region_of, settings, timer):
                 regions=polys.face_region[sub_face],
                 cut=polys.face_cut[sub_face],
                 d_leaves=pack(d_x * scale, d_y * scale),
-                n_faces=int(polys.n_faces),
-                moved=len(lc.moved.keys),
             )
         )
         offset += np.int64(key_base + polys.n_faces)
     nodes = _Nodes(
-        **{
-            f: (
-                sum(getattr(p, f) for p in parts)
-                if f in ("n_faces", "moved")
-                else np.concatenate([getattr(p, f) for p in parts])
-            )
-            for f in _Nodes.__dataclass_fields__
-        }
+        **{f: np.concatenate([getattr(p, f) for p in parts]) for f in _Nodes.__dataclass_fields__}
     )
     timer.lap("subdivide", 0.7)
 
@@ -933,9 +925,9 @@ def _finish(dom, base, levels, region_of, settings, timer):
     stats.update(
         {
             "subdivided_cells": int(len(nodes.d_leaves)),
-            "polygons": nodes.n_faces,
+            "polygons": int(sum(lc.polys.n_faces for lc in levels)),
             "leaves": int(len(leaves)),
-            "moved_corners": nodes.moved,
+            "moved_corners": int(sum(len(lc.moved.keys) for lc in levels)),
         }
     )
     regions = np.concatenate([nodes.regions, t_regions]).astype(np.int64)
@@ -960,8 +952,6 @@ class _Nodes:
     regions: np.ndarray
     cut: np.ndarray
     d_leaves: np.ndarray
-    n_faces: int
-    moved: int
 
 
 def _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads, straighten=False):

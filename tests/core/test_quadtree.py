@@ -24,12 +24,7 @@ def test_strongly_balanced_tiling(cells, grading):
     lk = set(zip(leaves.ix[leaves.level == 0].tolist(), leaves.iy[leaves.level == 0].tolist()))
     assert set(map(tuple, req.tolist())) <= lk
     # Strong balance: leaves that touch (even at a corner) differ by at most one level.
-    owner = np.full((64, 64), -1)
-    for k in range(len(leaves)):
-        owner[leaves.ix[k] : leaves.ix[k] + w[k], leaves.iy[k] : leaves.iy[k] + w[k]] = (
-            leaves.level[k]
-        )
-    a = owner
+    a = _owner_levels(leaves, 64)
     for dx, dy in ((1, 0), (0, 1), (1, 1), (1, -1)):
         x0, x1 = max(0, -dx), 64 - max(0, dx)
         y0, y1 = max(0, -dy), 64 - max(0, dy)
@@ -65,10 +60,7 @@ def test_leveled_tree_keeps_or_reports_every_required_cell(fine, coarse, grading
     assert (owner[fine_req[:, 0], fine_req[:, 1]] == 0).all()
     reported = set(map(tuple, np.column_stack(quadtree.unpack(unmet[2])).tolist()))
     for cx, cy in coarse_req.tolist():
-        leaf_there = (
-            owner[4 * cx, 4 * cy] == 2
-            and (owner[4 * cx : 4 * cx + 4, 4 * cy : 4 * cy + 4] == 2).all()
-        )
+        leaf_there = (owner[4 * cx : 4 * cx + 4, 4 * cy : 4 * cy + 4] == 2).all()
         assert leaf_there != ((cx, cy) in reported)
     assert len(unmet[0]) == 0
 
