@@ -143,6 +143,7 @@ def cut(
     region_of,
     points: np.ndarray | None = None,
     chains: np.ndarray | None = None,
+    pre: SideCrossings | None = None,
 ) -> Polygons:
     """Cut the level-0 ``cells (k, 2)`` near the curves; see the module docstring.
 
@@ -154,7 +155,8 @@ def cut(
     ``chains (n_chains,) bool`` are the chains this cut meshes (default all): the others lie
     in other bands (local refinement, ``pipeline``), so a closed one that crosses none of these
     cells is not a loop inside a cell, and one that crosses a side fails the cut
-    (``OTHER_BAND``: the bands are too close to have two sizes).
+    (``OTHER_BAND``: the bands are too close to have two sizes). ``pre`` is step 1 already
+    done (``side_crossings`` of the same cells and corners), to be reused.
     """
     starts, ends, loop_id, closed = curves.starts, curves.ends, curves.chain, curves.closed
     meshed_loop = closed if chains is None else closed & chains
@@ -162,35 +164,16 @@ def cut(
     conflicts: list[tuple] = []
     retry = np.zeros((0, 2, 2))
 
-    def corner_xy(c: np.ndarray) -> np.ndarray:
-        xy = grid.xy(c[:, 0], c[:, 1])
-        if len(moved_keys):
-            k = pack(c[:, 0], c[:, 1])
-            pos = np.searchsorted(moved_keys, k)
-            pos = np.minimum(pos, len(moved_keys) - 1)
-            hit = moved_keys[pos] == k
-            xy[hit] = moved_xy[pos[hit]]
-        return xy
+    if pre is None:
+        pre = side_crossings(grid, cells, moved_keys, moved_xy, curves, tree)
+    moved_keys, moved_xy = pre.moved_keys, pre.moved_xy
+    corner_xy = pre.corner_xy
+    side_key, side_a, side_b = pre.side_key, pre.side_a, pre.side_b
+    side_left, side_right, a_xy, b_xy = pre.side_left, pre.side_right, pre.a_xy, pre.b_xy
+    si, gj, u, cx = pre.si, pre.gj, pre.u, pre.cx
+    A, B, P, Q = a_xy[si], b_xy[si], starts[gj], ends[gj]
 
-    order = np.argsort(moved_keys)
-    moved_keys, moved_xy = moved_keys[order], moved_xy[order]
-
-    side_key, side_a, side_b, side_left, side_right = _side_arrays(cells)
-    a_xy, b_xy = corner_xy(side_a), corner_xy(side_b)
-
-    # ---- 1. crossings -------------------------------------------------------------------
-    lines = shapely.linestrings(np.stack([a_xy, b_xy], axis=1))
-    si, gj = tree.query(lines, predicate="intersects")
-    si, gj = si.astype(np.int64), gj.astype(np.int64)
-    A, B = a_xy[si], b_xy[si]
-    P, Q = starts[gj], ends[gj]
-    oP, oQ = _orient(A, B, P), _orient(A, B, Q)
-    lp, lq = oP >= 0, oQ >= 0
-    oA, oB = _orient(P, Q, A), _orient(P, Q, B)
-    hit = (lp != lq) & (np.sign(oA) != np.sign(oB)) & (oA != 0) & (oB != 0)
-    si, gj, oP, oQ, A, B, P, Q = si[hit], gj[hit], oP[hit], oQ[hit], A[hit], B[hit], P[hit], Q[hit]
-    u = oP / (oP - oQ)
-    cx = P + u[:, None] * (Q - P)
+    # ---- 1. crossings (side_crossings) ----------------------------------------------------
     if chains is not None and not chains[loop_id[gj]].all():
         # A curve of another band reaches these cells: the bands are too close for two sizes.
         return _failed([(OTHER_BAND, cx[~chains[loop_id[gj]]])])
@@ -634,6 +617,158 @@ def cut(
             ends,
         ),
     )
+
+
+@dataclass(frozen=True)
+class SideCrossings:
+    """Step 1 of the cut for one set of cells and corner positions: the cells' sides (key,
+    lattice ends ``side_a``/``side_b``, left and right cells, moved end positions) and where
+    each curve segment ``gj`` crosses side ``si``: at ``cx``, parameter ``u`` along the
+    segment. A vertex on a side line counts as on its left (orientation ≥ 0), so a curve
+    through a side line is counted once."""
+
+    grid: Grid
+    moved_keys: np.ndarray  # sorted
+    moved_xy: np.ndarray
+    side_key: np.ndarray
+    side_a: np.ndarray
+    side_b: np.ndarray
+    side_left: np.ndarray
+    side_right: np.ndarray
+    a_xy: np.ndarray
+    b_xy: np.ndarray
+    si: np.ndarray
+    gj: np.ndarray
+    u: np.ndarray
+    cx: np.ndarray
+
+    def corner_xy(self, c: np.ndarray) -> np.ndarray:
+        """Positions of lattice corners ``c (k, 2)``: moved, or on the lattice."""
+        xy = self.grid.xy(c[:, 0], c[:, 1])
+        if len(self.moved_keys):
+            k = pack(c[:, 0], c[:, 1])
+            pos = np.minimum(np.searchsorted(self.moved_keys, k), len(self.moved_keys) - 1)
+            hit = self.moved_keys[pos] == k
+            xy[hit] = self.moved_xy[pos[hit]]
+        return xy
+
+
+def side_crossings(grid: Grid, cells, moved_keys, moved_xy, curves, tree) -> SideCrossings:
+    """Step 1 of ``cut`` (same arguments): every crossing of a curve with a moved cell side."""
+    order = np.argsort(moved_keys)
+    base = SideCrossings(grid, moved_keys[order], moved_xy[order], *([None] * 11))
+    side_key, side_a, side_b, side_left, side_right = _side_arrays(cells)
+    a_xy, b_xy = base.corner_xy(side_a), base.corner_xy(side_b)
+    lines = shapely.linestrings(np.stack([a_xy, b_xy], axis=1))
+    si, gj = tree.query(lines, predicate="intersects")
+    si, gj = si.astype(np.int64), gj.astype(np.int64)
+    A, B = a_xy[si], b_xy[si]
+    P, Q = curves.starts[gj], curves.ends[gj]
+    oP, oQ = _orient(A, B, P), _orient(A, B, Q)
+    oA, oB = _orient(P, Q, A), _orient(P, Q, B)
+    hit = ((oP >= 0) != (oQ >= 0)) & (np.sign(oA) != np.sign(oB)) & (oA != 0) & (oB != 0)
+    si, gj, oP, oQ, P, Q = si[hit], gj[hit], oP[hit], oQ[hit], P[hit], Q[hit]
+    u = oP / (oP - oQ)
+    return SideCrossings(
+        grid,
+        base.moved_keys,
+        base.moved_xy,
+        side_key,
+        side_a,
+        side_b,
+        side_left,
+        side_right,
+        a_xy,
+        b_xy,
+        si,
+        gj,
+        u,
+        P + u[:, None] * (Q - P),
+    )
+
+
+def preview_crossings(
+    pre: SideCrossings, curves, feature: np.ndarray, chains=None, region=None, exempt=None
+):
+    """The crossing table ``cut`` would hand on (``Polygons.crossings``) from step 1 alone,
+    without building polygons: nodes are the crossings and kept vertices in curve order;
+    ``toward`` has four directions per crossing, to the middle of each chord and to the curve
+    point nearest it (the cut's midpoint lies between them, ``MAX_MIDPOINT_SHIFT``). Crossings next to another on the same side (an excursion the cut
+    drops, or refines) are left out. None when a curve of another band is crossed (the cut
+    fails there).
+
+    With ``region`` (sorted packed keys of the cells ``pre`` was made of, a part of the
+    domain's), only the crossings whose side has both its cells in the region are kept: their
+    chords end on sides of those cells, so the table is exact for them. Crossings on a side of
+    an ``exempt`` cell (sorted packed keys) are left out too."""
+    loop_id, closed = curves.chain, curves.closed
+    if chains is not None and not chains[loop_id[pre.gj]].all():
+        return None
+    fidx = np.flatnonzero(feature)
+    n_cross = len(pre.si)
+    param = np.concatenate([pre.gj + pre.u, curves.param[fidx]])
+    loop = np.concatenate([loop_id[pre.gj], curves.vchain[fidx]])
+    xy = np.concatenate([pre.cx, curves.xy[fidx]])
+    side = np.concatenate([pre.si, np.full(len(fidx), -1)])
+    order = np.lexsort((param, loop))
+    param, loop, xy, side = param[order], loop[order], xy[order], side[order]
+    cross = np.flatnonzero(order < n_cross)
+    n = len(param)
+    nxt = _next_in_chain(loop, closed)
+    has_next = nxt != np.arange(n)
+    prev = np.arange(n)
+    prev[nxt[has_next]] = np.flatnonzero(has_next)
+    ch_a = np.flatnonzero(has_next)
+    ch_b = nxt[ch_a]
+    n_loops = len(closed)
+    on_curve = _chord_midpoints_on_curve(
+        param,
+        loop,
+        ch_a,
+        ch_b,
+        xy[ch_a],
+        xy[ch_b],
+        curves.starts,
+        curves.ends,
+        np.searchsorted(loop_id, np.arange(n_loops)),
+        np.bincount(loop_id, minlength=n_loops),
+    )
+    # The cut puts each midpoint between the chord's middle and ``on_curve``; the direction
+    # from X turns monotonically along that segment, so its two ends bound the quads' corner.
+    plain = (xy[ch_a] + xy[ch_b]) / 2
+    mid_after = np.full((n, 2, 2), np.nan)
+    mid_before = np.full((n, 2, 2), np.nan)
+    mid_after[ch_a] = np.stack([plain, on_curve], axis=1)
+    mid_before[ch_b] = np.stack([plain, on_curve], axis=1)
+    lone = (side[nxt] != side) & (side[prev] != side)
+    on = side >= 0
+    left = pack(pre.side_left[side[on], 0], pre.side_left[side[on], 1])
+    right = pack(pre.side_right[side[on], 0], pre.side_right[side[on], 1])
+    if region is not None:
+        lone[on] &= _members(region, left) & _members(region, right)
+    if exempt is not None:
+        lone[on] &= ~(_members(exempt, left) | _members(exempt, right))
+    cross = cross[lone[cross]]
+    si = side[cross]
+    seg = np.minimum(np.floor(param[cross]).astype(np.int64), len(curves.starts) - 1)
+    x = xy[cross]
+    return {
+        "a": pre.side_a[si],
+        "b": pre.side_b[si],
+        "A": pre.a_xy[si],
+        "B": pre.b_xy[si],
+        "X": x,
+        "tangent": curves.ends[seg] - curves.starts[seg],
+        "toward": np.concatenate([mid_before[cross], mid_after[cross]], axis=1) - x[:, None],
+    }
+
+
+def _members(sorted_keys: np.ndarray, keys: np.ndarray) -> np.ndarray:
+    """``(k,) bool``: which ``keys`` are in ``sorted_keys``."""
+    if len(sorted_keys) == 0:
+        return np.zeros(len(keys), bool)
+    pos = np.minimum(np.searchsorted(sorted_keys, keys), len(sorted_keys) - 1)
+    return sorted_keys[pos] == keys
 
 
 def _crossing_table(nodes, ch_a, ch_b, chord_mid, side_a, side_b, a_xy, b_xy, starts, ends):

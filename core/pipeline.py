@@ -35,7 +35,15 @@ import shapely
 
 from . import quadtree
 from . import tolerances as tol
-from .cut import CLOSE_CURVES, CROWDED_FEATURE, NONGRID, OTHER_BAND, cut
+from .cut import (
+    CLOSE_CURVES,
+    CROWDED_FEATURE,
+    NONGRID,
+    OTHER_BAND,
+    cut,
+    preview_crossings,
+    side_crossings,
+)
 from .domain import Domain, ValidDomain
 from .errors import (
     Cancelled,
@@ -47,7 +55,13 @@ from .geometry import components, cross2, segment_tree
 from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
 from .quality import corner_angles
-from .repel import clear_features, curve_clearance, deepen_moves, tilt_moves
+from .repel import (
+    clear_features,
+    crossing_angles,
+    curve_clearance,
+    deepen_moves,
+    tilt_moves,
+)
 from .repel import repel as repel_corners
 from .subdivide import polygon_worst_angles, polygons_bad_at_a_vertex, subdivide
 from .templates import template_quads
@@ -619,6 +633,62 @@ def _tilt_rounds(polys, moved, grid, tree, cut_with, pinned):
     return best[1], best[2], best[3][1]
 
 
+def _paper_bound_preview(
+    moved, pre, preview, grid, curves, kept, chains, tree, pinned, bound, blocks
+):
+    """quality="paper", before cutting: where the quads at a crossing would have a corner
+    below ``bound`` = arctan(2δ/s) (notes E; a chord of a curved piece turns from the curve's
+    tangent), tilt that side just past it with the tilt's moves (``repel.tilt_moves``).
+
+    Measured on step 1 of the cut alone (``cut.preview_crossings``, which bounds the corner
+    from both possible midpoint places), up to ``PAPER_PREVIEW_ROUNDS`` times; a round's moves
+    change only the crossings in the cells around the corners they move, so the next round
+    measures those cells alone. Every smooth sample and random smooth domain is in bound after
+    it, so no full cut is repeated: on the lake at 160k quads it costs about 5 % of the run.
+    The ``blocks`` of cells that kept corners and isolated points split (Fig. 6, sorted
+    packed keys) are left as the paper makes them: their spokes are placed for the best
+    angles, and a tilted side there can move a crossing next to the corner (measured: a 20.4°
+    corner beside a star's tip). Returns the corners to cut with and their step 1 (``pre``
+    itself where every crossing is in bound); ``preview(corners)`` computes the step 1 of the
+    whole cut."""
+    table = preview_crossings(pre, curves, kept, chains, exempt=blocks)
+    start = moved
+    for _round in range(tol.PAPER_PREVIEW_ROUNDS):
+        if table is None:
+            break
+        phi = crossing_angles(table)
+        if len(phi) == 0 or phi.min() >= bound:
+            break
+        tilted = tilt_moves(
+            table, grid, moved, bound + tol.PAPER_CUT_MARGIN, tol.TILT_MAX_MOVE, bound, tree
+        )
+        if tilted is moved:
+            break
+        tilted = _pinned(tilted, *pinned)
+        changed = _changed_corners(moved, tilted, grid)
+        moved = tilted
+        cx, cy = unpack(changed)
+        around = np.column_stack(
+            [np.concatenate([cx, cx - 1, cx, cx - 1]), np.concatenate([cy, cy, cy - 1, cy - 1])]
+        )
+        region = quadtree._dilate(around, 1, grid.n)
+        local = side_crossings(
+            grid, np.column_stack(unpack(region)), moved.keys, moved.xy, curves, tree
+        )
+        table = preview_crossings(local, curves, kept, chains, region, blocks)
+    return (moved, pre) if moved is start else (moved, preview(moved))
+
+
+def _changed_corners(before, after, grid) -> np.ndarray:
+    """Keys of the corners whose position differs between two ``Repelled``."""
+    keys = np.union1d(before.keys, after.keys)
+    xy = grid.xy(*unpack(keys))
+    old, new = xy.copy(), xy.copy()
+    old[np.searchsorted(keys, before.keys)] = before.xy
+    new[np.searchsorted(keys, after.keys)] = after.xy
+    return keys[np.any(old != new, axis=1)]
+
+
 def _tilted(polys, grid, moved, tree, flip):
     """The tilt moves (``repel.tilt_moves``) of one round, with the tolerances' settings."""
     return tilt_moves(
@@ -739,7 +809,15 @@ def _with_corner_cells(cells: np.ndarray, moved_keys: np.ndarray) -> np.ndarray:
             np.concatenate([my - b for _ in (0, 1) for b in (0, 1)]),
         ]
     )
-    return np.unique(np.concatenate([cells, around]), axis=0)
+    return _unique_cells(np.concatenate([cells, around]))
+
+
+def _unique_cells(cells: np.ndarray) -> np.ndarray:
+    """``np.unique(cells, axis=0)`` through packed keys (same order, several times faster;
+    keys need non-negative coordinates, which cells inside the grid have)."""
+    if len(cells) == 0 or cells.min() < 0:
+        return np.unique(cells, axis=0)
+    return np.column_stack(unpack(np.unique(pack(cells[:, 0], cells[:, 1]))))
 
 
 def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, timer):
@@ -758,9 +836,10 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
     # Kept vertices and isolated points split their cell and the cells beside it (cut._spokes):
     # the block of cells around them must be cut.
     around_of = np.concatenate([curves.xy[feature], points])
+    around = np.zeros(0, np.int64)
     if len(around_of):
         around = quadtree._dilate(grid.cell_of(around_of), 2, grid.n)
-        cells = np.unique(np.concatenate([cells, np.column_stack(unpack(around))]), axis=0)
+        cells = _unique_cells(np.concatenate([cells, np.column_stack(unpack(around))]))
     # Candidate corners: every corner of those cells.
     cx, cy = cells[:, 0], cells[:, 1]
     ck = np.unique(np.concatenate([pack(cx + dx, cy + dy) for dx in (0, 1) for dy in (0, 1)]))
@@ -771,8 +850,9 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
         guides = tuple(np.concatenate([g, pg]) for g, pg in zip(guides, _point_guides(stars, s)))
     feature_xy = np.concatenate([curves.xy[feature], stars])
 
-    def cut_with(corners, kept):
-        """The cut with the corners ``corners`` moved (they and the cells around them)."""
+    def cut_with(corners, kept, pre=None):
+        """The cut with the corners ``corners`` moved (they and the cells around them);
+        ``pre`` is its step 1 when already done (``preview``)."""
         return cut(
             grid,
             _with_corner_cells(cells, corners.keys),
@@ -784,7 +864,16 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
             region_of,
             stars,
             chains,
+            pre,
         )
+
+    def preview(corners):
+        """Step 1 of ``cut_with(corners)``: its crossings, to measure before cutting."""
+        return side_crossings(
+            grid, _with_corner_cells(cells, corners.keys), corners.keys, corners.xy, curves, tree
+        )
+
+    bound = math.degrees(math.atan(2.0 * delta))  # notes E: the cut-corner bound
 
     for _attempt in range(1 + CHORD_RETRIES):
         moved = repel_corners(
@@ -819,7 +908,26 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
             crowded = curve_clearance(tree, pin_xy) < tol.MIN_CORNER_CLEARANCE * s
             if crowded.any():
                 return [(CROWDED_FEATURE, pin_xy[crowded])]
-        polys = cut_with(moved, kept)
+        pre = preview(moved)
+        if settings.quality == "paper":
+            plain = moved
+            moved, pre = _paper_bound_preview(
+                moved,
+                pre,
+                preview,
+                grid,
+                curves,
+                kept,
+                chains,
+                tree,
+                (pin_keys, pin_xy),
+                bound,
+                around,
+            )
+        polys = cut_with(moved, kept, pre)
+        if polys.conflicts and settings.quality == "paper" and moved is not plain:
+            moved = plain  # the preview's moves fail the cut: the paper's corners
+            polys = cut_with(moved, kept)
         timer.lap("cut", 0.4)
         if not polys.conflicts or len(polys.retry_segments) == 0:
             break

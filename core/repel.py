@@ -356,6 +356,33 @@ def clear_features(
     return moved_out, demoted
 
 
+def crossing_angles(crossings: dict) -> np.ndarray:
+    """``(k,)`` degrees in [0°, 90°]: at each crossing, the smallest angle between its side
+    and the edges from it to its chords' midpoints, which is the smallest corner of the quads
+    there (the largest is 180° less it)."""
+    return _shallowest(crossings, with_tangent=False)[0]
+
+
+def _shallowest(crossings: dict, with_tangent: bool):
+    """Per crossing, the angle to its side of the direction that meets the side most
+    shallowly, and that direction: the edges from X to either chord's midpoint (the quads'
+    corners at X lie between the side and those edges; on a curved piece they differ from the
+    tangent by up to half its turn) and, ``with_tangent``, the curve's tangent."""
+    e = crossings["B"] - crossings["A"]
+    dirs = crossings["toward"]
+    if with_tangent:
+        dirs = np.concatenate([crossings["tangent"][:, None], dirs], axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_all = np.abs(np.einsum("ij,ikj->ik", e, dirs)) / (
+            np.linalg.norm(e, axis=1)[:, None] * np.linalg.norm(dirs, axis=2)
+        )
+    cos_all = np.where(np.isfinite(cos_all), cos_all, 0.0)  # NaN: the chain ends there
+    pick = cos_all.argmax(axis=1)
+    rows = np.arange(len(e))
+    phi = np.degrees(np.arccos(np.clip(cos_all[rows, pick], 0.0, 1.0)))
+    return phi, dirs[rows, pick]
+
+
 def tilt_moves(
     crossings: dict,
     grid,
@@ -390,18 +417,7 @@ def tilt_moves(
     horizontal = la[:, 1] == lb[:, 1]
     axis = np.where(horizontal, 1, 0)  # the coordinate the corners move in
     other = 1 - axis
-    e = B - A
-    # The direction that meets the side most shallowly decides: the curve's tangent, or the
-    # edge from X to either chord's midpoint (the quads' corners at X lie between the side and
-    # those edges; on a curved piece they differ from the tangent by up to half its turn).
-    dirs = np.concatenate([crossings["tangent"][:, None], crossings["toward"]], axis=1)
-    cos_all = np.abs(np.einsum("ij,ikj->ik", e, dirs)) / (
-        np.linalg.norm(e, axis=1)[:, None] * np.linalg.norm(dirs, axis=2)
-    )
-    cos_all = np.where(np.isfinite(cos_all), cos_all, 0.0)
-    pick = cos_all.argmax(axis=1)
-    T = dirs[np.arange(len(A)), pick]
-    phi = np.degrees(np.arccos(np.clip(cos_all[np.arange(len(A)), pick], 0.0, 1.0)))
+    phi, T = _shallowest(crossings, with_tangent=True)
     # Crossings below the trigger are tilted to the (slightly larger) target, so that a
     # repeated tilt stops once every crossing is within the bound.
     trigger = target_deg if trigger_deg is None else trigger_deg

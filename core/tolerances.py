@@ -128,6 +128,20 @@ STAR_CLEARANCE = 0.35
 #: STAR_CLEARANCE from every side of their cell after repelling, and split it (Fig. 6).
 POINT_SNAP_MIN = 50.0
 
+# ---- quality="paper": the cut-corner bound of the paper's own analysis ----------------------
+
+#: Notes E: with corners repelled δ from a straight curve, a crossing meets its side at no
+#: less than arctan(2δ/s) (26.57° at δ = s/4). On a curved input the quads at a crossing have
+#: their corner against the edge to the chord's midpoint, which turns from the tangent by up to
+#: half the curve's turn in the cell (measured: 25.1° on the flower, 22.2° on the lake). Before
+#: cutting, a crossing below the bound has its side tilted (the moves of quality="tilt", capped
+#: at TILT_MAX_MOVE) to PAPER_CUT_MARGIN degrees above it, and the crossings around the moved
+#: corners are measured again, at most PAPER_PREVIEW_ROUNDS times (pipeline._paper_bound_preview).
+#: The margin absorbs the chords turning again when their crossings move: with 3° one round
+#: nearly always suffices; 0.5° and 1° left a corner of the text sample at 25.8° and 26.2°.
+PAPER_CUT_MARGIN = 3.0
+PAPER_PREVIEW_ROUNDS = 3
+
 # ---- quality="tilt" (ALGORITHM_NOTES.md E; docs/angle-bound.md) ----------------------------
 
 #: A crossing whose quads' corner (side against the curve, or against the edge to the chord's

@@ -7,6 +7,8 @@
 2. Seeded random smooth domains (the distribution of ``tests/core/test_angle_bound.py``, drawn
    with numpy here so that any count can be run): how many have every angle in [45°, 135°],
    at cell sizes up to R_min / 2 (the guarantee's precondition) and up to R_min (beyond it).
+3. The same domains with the paper variant: how many keep every corner at a crossing within
+   notes E's bound [26.57°, 153.43°].
 """
 
 from __future__ import annotations
@@ -27,7 +29,8 @@ import core  # noqa: E402
 from core.mesh import CUT, DEFORMED, TEMPLATE  # noqa: E402
 from core.quality import corner_angles  # noqa: E402
 from tests.core.conftest import SIZES, SMOOTH, load  # noqa: E402
-from tests.core.test_angle_bound import fourier_loop, min_radius  # noqa: E402
+from tests.core.invariants import assert_valid_mesh, crossing_corner_angles  # noqa: E402
+from tests.core.test_angle_bound import CUT_BOUND, fourier_loop, min_radius  # noqa: E402
 from tools.demo import RUNS, SAMPLES, UNION  # noqa: E402
 
 
@@ -57,10 +60,10 @@ def table1() -> None:
 
 def samples_table() -> None:
     print(
-        "| domain | size used | variant | E | θmin | θmax | αavg | cut-cell quads "
-        "| deformed-cell quads | template quads | time |"
+        "| domain | size used | variant | E | θmin | θmax | αavg | corners at crossings "
+        "| cut-cell quads | deformed-cell quads | template quads | time |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name in SMOOTH:
         d = load(name)
         for frac in SIZES[name]:
@@ -70,9 +73,12 @@ def samples_table() -> None:
                 elapsed = time.perf_counter() - t
                 q = core.quality(m)
                 ang = corner_angles(m.corners())
+                at_crossings = crossing_corner_angles(
+                    m, d, assert_valid_mesh(m, d)["boundary_nodes"]
+                )
                 print(
                     f"| {name} | {m.size:.4g} | {quality} | {q['E']:,} | {q['theta_min']:.1f}° "
-                    f"| {q['theta_max']:.1f}° | {q['alpha_avg']:.3f} "
+                    f"| {q['theta_max']:.1f}° | {q['alpha_avg']:.3f} | {span(at_crossings)} "
                     f"| {span(ang[m.origin == CUT])} | {span(ang[m.origin == DEFORMED])} "
                     f"| {span(ang[m.origin == TEMPLATE])} | {elapsed:.2f} s |"
                 )
@@ -100,16 +106,30 @@ def random_domain(rng: np.random.Generator, ratio: float):
     return core.Domain(curves=[p @ rot.T + shift for p in loops]), s, radius
 
 
-def random_census(n: int) -> None:
-    print("| R_min / s at least | domains | all angles in [45°, 135°] | worst θmin | worst θmax |")
+def _tilt_angles(domain, s):
+    """Every angle of the tilt variant's mesh."""
+    return corner_angles(core.quad_mesh(domain, size=s, quality="tilt").corners())
+
+
+def _paper_crossing_angles(domain, s):
+    """The paper variant's angles at crossings (outside the blocks sharp corners split)."""
+    valid = domain.validated()
+    m = core.quad_mesh(valid, size=s)
+    return crossing_corner_angles(m, valid, assert_valid_mesh(m, valid)["boundary_nodes"])
+
+
+def random_census(n: int, measure=_tilt_angles, low: float = 45.0, what: str = "") -> None:
+    """How many of ``n`` random domains per row have every measured angle in [low, 180 − low]."""
+    what = what or f"all angles in [{low:g}°, {180 - low:g}°]"
+    print(f"| R_min / s at least | domains | {what} | worst θmin | worst θmax |")
     print("|---|---|---|---|---|")
     for ratio in (2.0, 1.0):
         rng = np.random.default_rng(2026)
         inside, lo, hi = 0, 90.0, 90.0
         for _ in range(n):
             domain, s, _radius = random_domain(rng, ratio)
-            ang = corner_angles(core.quad_mesh(domain, size=s, quality="tilt").corners())
-            inside += ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
+            ang = measure(domain, s)
+            inside += ang.min() >= low - 1e-9 and ang.max() <= 180.0 - low + 1e-9
             lo, hi = min(lo, ang.min()), max(hi, ang.max())
         print(f"| {ratio:g} | {n} | {inside} | {lo:.2f}° | {hi:.2f}° |")
 
@@ -123,6 +143,13 @@ def main(argv=None) -> None:
     samples_table()
     print()
     random_census(args.random)
+    print()
+    random_census(
+        args.random,
+        _paper_crossing_angles,
+        CUT_BOUND,
+        f"paper variant: corners at crossings in [{CUT_BOUND:.2f}°, {180 - CUT_BOUND:.2f}°]",
+    )
 
 
 if __name__ == "__main__":

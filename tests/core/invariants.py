@@ -156,6 +156,58 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
     }
 
 
+#: The block of cells a sharp corner or an isolated point splits (Fig. 6, ``cut._spokes``) is
+#: its cell and two rings around it: no point of it is farther than 3√2 cells from the corner.
+KEPT_BLOCK_REACH = 3.0 * np.sqrt(2.0)
+
+
+def sharp_corners(domain: ValidDomain, sharp_angle: float = 30.0) -> np.ndarray:
+    """``(k, 2)``: the input vertices turning by more than ``sharp_angle`` degrees, the ends of
+    open chains (junctions and free ends) and the isolated points."""
+    out = [np.reshape(domain.points, (-1, 2))]
+    for c, closed in zip(domain.arrangement.chains, domain.arrangement.closed):
+        c = np.asarray(c, np.float64)
+        if closed:
+            before, after = c - np.roll(c, 1, axis=0), np.roll(c, -1, axis=0) - c
+            at = c
+        else:
+            before, after, at = c[1:-1] - c[:-2], c[2:] - c[1:-1], c[1:-1]
+            out.append(c[[0, -1]])
+        cos = (before * after).sum(axis=1) / (
+            np.linalg.norm(before, axis=1) * np.linalg.norm(after, axis=1)
+        )
+        out.append(at[np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))) > sharp_angle])
+    return np.concatenate(out)
+
+
+def crossing_corner_angles(mesh: QuadMesh, domain: ValidDomain, nodes: np.ndarray) -> np.ndarray:
+    """The quads' angles at the mesh vertices where a curve crosses a cell side, outside the
+    blocks of cells that sharp corners and isolated points split.
+
+    ``nodes`` are the boundary nodes from ``assert_valid_mesh``; those at input vertices are
+    kept corners (they keep their input angle), the others crossings. A crossing closer than
+    ``KEPT_BLOCK_REACH`` cells of the largest size to a sharp corner or a point
+    (``sharp_corners``) is left out: notes E's analysis is about a curve crossing a side, not
+    about the spokes there."""
+    V = mesh.vertices
+    inputs = np.concatenate([np.asarray(c) for c in domain.arrangement.chains])
+    tree = shapely.STRtree(shapely.points(inputs))
+    gap = tree.query_nearest(shapely.points(V[nodes]), return_distance=True, all_matches=False)[1]
+    crossing = nodes[gap > 1e-9 * domain.extent]
+    corners = sharp_corners(domain)
+    if len(corners) and len(crossing):
+        near = shapely.STRtree(shapely.points(corners)).query_nearest(
+            shapely.points(V[crossing]), return_distance=True, all_matches=False
+        )[1]
+        crossing = crossing[near >= KEPT_BLOCK_REACH * mesh.size]
+    c = mesh.corners()
+    e1 = np.roll(c, -1, axis=1) - c
+    e0 = np.roll(c, 1, axis=1) - c
+    cos = (e0 * e1).sum(axis=2) / (np.linalg.norm(e0, axis=2) * np.linalg.norm(e1, axis=2))
+    ang = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return ang[np.isin(mesh.quads, crossing)]
+
+
 def _assert_hanging_carried(V, edges, chains, chord_tol: float, exact: float) -> None:
     """Each hanging chain is a path of mesh edges: its ends are mesh vertices, and between two
     consecutive mesh vertices lying exactly on it there is an edge, or a vertex within the chord

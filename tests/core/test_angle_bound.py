@@ -1,4 +1,5 @@
-"""Issue 6: the angle guarantee of ``quality="tilt"`` on random smooth domains (hypothesis).
+"""Issue 6: the angle guarantee of ``quality="tilt"`` on random smooth domains (hypothesis);
+issue 2: the cut-corner bound of the paper's own analysis for ``quality="paper"``.
 
 The claim (docs/angle-bound.md): on a domain of smooth closed curves whose radius of curvature
 is at least twice the boundary cell size s, and whose loops keep at least 3 s apart, every
@@ -18,9 +19,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import core
+from core import tolerances as tol
 from core.quality import corner_angles
 
-from .invariants import assert_valid_mesh
+from .invariants import assert_valid_mesh, crossing_corner_angles
 
 #: Points per loop: fine enough that the polyline's turning per vertex is far below the sharp
 #: angle, so the curve counts as smooth.
@@ -78,3 +80,76 @@ def test_every_angle_is_within_45_135_on_random_smooth_domains(case):
     ang = corner_angles(mesh.corners())
     assert ang.min() >= 45.0 - 1e-9, f"θmin {ang.min():.3f}° at size {s:.4g}"
     assert ang.max() <= 135.0 + 1e-9, f"θmax {ang.max():.3f}° at size {s:.4g}"
+
+
+#: Notes E's cut-corner bound for the paper's variant: arctan(2δ/s) and its supplement.
+CUT_BOUND = math.degrees(math.atan(2.0 * tol.DELTA))
+
+
+@given(smooth_domain())
+@settings(
+    max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+def test_paper_variant_cut_corners_meet_the_notes_e_bound_on_random_smooth_domains(case):
+    """quality="paper": every quad corner at a crossing of a curve and a cell side is within
+    [arctan(2δ/s), 180° − arctan(2δ/s)] = [26.57°, 153.43°], the bound of the paper's own
+    analysis for a straight curve, also where the chords of a curved one turn from it."""
+    domain, s = case
+    valid = domain.validated()
+    mesh = core.quad_mesh(valid, size=s)
+    nodes = assert_valid_mesh(mesh, valid)["boundary_nodes"]
+    ang = crossing_corner_angles(mesh, valid, nodes)
+    assert len(ang) > 0
+    assert ang.min() >= CUT_BOUND - 1e-9, f"cut corner {ang.min():.3f}° at size {s:.4g}"
+    assert ang.max() <= 180.0 - CUT_BOUND + 1e-9, f"cut corner {ang.max():.3f}° at size {s:.4g}"
+
+
+def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains, monkeypatch):
+    """The paper variant measures crossings before cutting (``cut.preview_crossings``): on the
+    flower its table has the cut's crossings, its angle is never above the cut's (it bounds
+    the corner from both places the cut may put a chord's midpoint), and on a region of cells
+    it gives the whole table's angles for every crossing it keeps."""
+    from core import pipeline
+    from core.cut import preview_crossings, side_crossings
+    from core.quadtree import _dilate, unpack
+    from core.repel import crossing_angles
+
+    seen = {}
+
+    def spy(moved, pre, preview, grid, curves, kept, chains, tree, *_rest):
+        seen.update(pre=pre, grid=grid, curves=curves, kept=kept, chains=chains, tree=tree)
+        seen["moved"] = moved
+        return moved, pre  # cut with the plain corners, so the cut's table matches ``pre``
+
+    monkeypatch.setattr(pipeline, "_paper_bound_preview", spy)
+    flower = domains["flower"]
+    polys = {}
+    real_cut = pipeline.cut
+
+    def cut_spy(*args):
+        polys["p"] = real_cut(*args)
+        return polys["p"]
+
+    monkeypatch.setattr(pipeline, "cut", cut_spy)
+    core.quad_mesh(flower, size=flower.extent * 0.00833)
+    pre, curves, kept = seen["pre"], seen["curves"], seen["kept"]
+    table = preview_crossings(pre, curves, kept, seen["chains"])
+    exact = polys["p"].crossings
+    key = {tuple(np.round(x, 12)): i for i, x in enumerate(table["X"])}
+    match = np.array([key[tuple(np.round(x, 12))] for x in exact["X"]])
+    assert len(match) == len(table["X"]) > 100
+    assert np.all(crossing_angles(table)[match] <= crossing_angles(exact) + 1e-9)
+    assert (crossing_angles(table)[match] < crossing_angles(exact) - 1e-6).any()
+
+    # A block of cells around a third of the crossings: kept ones read as in the whole table.
+    grid = seen["grid"]
+    cells = grid.cell_of(table["X"][::3])
+    region = _dilate(cells, 1, grid.n)
+    moved = seen["moved"]
+    local = side_crossings(
+        grid, np.column_stack(unpack(region)), moved.keys, moved.xy, curves, seen["tree"]
+    )
+    part = preview_crossings(local, curves, kept, seen["chains"], region)
+    assert 0 < len(part["X"]) < len(table["X"])
+    at = np.array([key[tuple(np.round(x, 12))] for x in part["X"]])
+    np.testing.assert_allclose(crossing_angles(part), crossing_angles(table)[at], atol=1e-9)

@@ -8,14 +8,17 @@ freely, so that collinear overlaps, shared vertices and curves on grid lines hap
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import core
 from core import Curve, QuadMeshError
+from core import tolerances as tol
 
-from .invariants import assert_valid_mesh
+from .invariants import assert_valid_mesh, crossing_corner_angles
 
 SETTINGS = settings(
     max_examples=120, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
@@ -83,3 +86,21 @@ def test_segment_soups_inside_a_polygon(outline, soup, points, fill, size, quali
     square = np.array([[-0.25, -0.25], [1.25, -0.25], [1.25, 1.25], [-0.25, 1.25]])
     curves = [square, outline, *soup]
     mesh_or_error(core.Domain(curves=curves, points=points), fill, size, quality)
+
+
+@given(st.lists(polygon(), min_size=1, max_size=4), st.sampled_from([0.1, 0.05]))
+@settings(
+    max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+def test_paper_cut_corners_away_from_kept_corners_meet_the_notes_e_bound(polys, size):
+    """quality="paper" on random polygons: outside the blocks of cells that kept corners split,
+    every quad corner where a curve crosses a cell side is within notes E's bound."""
+    try:
+        valid = core.Domain(curves=polys).validated("union")
+        mesh = core.quad_mesh(valid, size=size, max_elements=MAX_ELEMENTS)
+    except QuadMeshError:
+        return
+    ang = crossing_corner_angles(mesh, valid, assert_valid_mesh(mesh, valid)["boundary_nodes"])
+    bound = math.degrees(math.atan(2.0 * tol.DELTA))
+    if len(ang):
+        assert ang.min() >= bound - 1e-9 and ang.max() <= 180.0 - bound + 1e-9

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 import core
-from core.mesh import CUT, DEFORMED, TEMPLATE
+from core import tolerances as tol
+from core.mesh import DEFORMED, TEMPLATE
 from core.quality import corner_angles
 
 from .conftest import SHARP, SIZES, SMOOTH
-from .invariants import assert_valid_mesh
+from .invariants import assert_valid_mesh, crossing_corner_angles
 
 CASES = [(name, i) for name in SMOOTH + SHARP for i in range(3)]
 
@@ -49,22 +52,33 @@ def test_template_quads_are_within_45_135(meshes, name):
 
 
 @pytest.mark.parametrize("name,i", [(n, i) for n in SMOOTH for i in range(3)])
-def test_smooth_domains_meet_the_papers_deformed_and_cut_bounds(domains, meshes, name, i):
+def test_smooth_domains_meet_the_papers_deformed_bound(domains, meshes, name, i):
     """Deformed uncut cells stay within the paper's bound for moved squares (section 3.2,
     boundary-normal moves, which bound the grid-aligned ones and the fallback moves near bends:
-    [48.67°, 148.8°]; midpoint subdivision only improves on it); corners where the curve
-    crosses a side stay above the notes-E bound arctan(2δ/s) = 26.57°, less the few degrees the
-    chord may turn from the curve's own direction inside a cell (measured: down to ~21°; a
-    real bound on the chords is the angle-guarantee issue)."""
+    [48.67°, 148.8°]; midpoint subdivision only improves on it)."""
     mesh = meshes(name, i)
     ang = corner_angles(mesh.corners())
     deformed = ang[mesh.origin == DEFORMED]
     if len(deformed):
         assert deformed.min() >= 48.67 and deformed.max() <= 148.8
-    nodes = assert_valid_mesh(mesh, domains[name])["boundary_nodes"]
-    at_node = np.isin(mesh.quads, nodes) & (mesh.origin == CUT)[:, None]
-    assert ang[at_node].min() >= 20.0
     assert ang.max() < 180.0
+
+
+@pytest.mark.parametrize("name,i", CASES)
+def test_cut_corners_meet_the_notes_e_bound(domains, meshes, name, i):
+    """Where a curve crosses a cell side, the quads' corners are within [arctan(2δ/s),
+    180° − arctan(2δ/s)] = [26.57°, 153.43°] (ALGORITHM_NOTES.md E), also where the chord
+    turns from the curve inside a curved cell (the paper variant tilts those sides just past
+    the bound, pipeline._paper_bound_preview; before it: 22.2° on the lake, 25.1° on the
+    flower). The blocks of cells that sharp corners split are left out (their spokes set the
+    angles there; the star's coarsest mesh is all such blocks)."""
+    mesh = meshes(name, i)
+    nodes = assert_valid_mesh(mesh, domains[name])["boundary_nodes"]
+    ang = crossing_corner_angles(mesh, domains[name], nodes)
+    bound = math.degrees(math.atan(2.0 * tol.DELTA))
+    assert len(ang) > 0 or name in SHARP
+    if len(ang):
+        assert ang.min() >= bound - 1e-9 and ang.max() <= 180.0 - bound + 1e-9
 
 
 #: The lake's shoreline is a polyline whose vertices turn by up to the sharp angle less than a
