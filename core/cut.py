@@ -653,15 +653,29 @@ class SideCrossings:
         return xy
 
 
-def side_crossings(grid: Grid, cells, moved_keys, moved_xy, curves, tree) -> SideCrossings:
-    """Step 1 of ``cut`` (same arguments): every crossing of a curve with a moved cell side."""
+def side_crossings(
+    grid: Grid, cells, moved_keys, moved_xy, curves, tree, since=None
+) -> SideCrossings:
+    """Step 1 of ``cut`` (same arguments): every crossing of a curve with a moved cell side.
+
+    With ``since = (pre, changed)``, where ``pre`` was made for a subset of ``cells`` with the
+    same corners except the lattice corners ``changed`` (sorted packed keys), only the sides
+    that are new or end at a changed corner are intersected again; the result is the same."""
     order = np.argsort(moved_keys)
     base = SideCrossings(grid, moved_keys[order], moved_xy[order], *([None] * 11))
     side_key, side_a, side_b, side_left, side_right = _side_arrays(cells)
     a_xy, b_xy = base.corner_xy(side_a), base.corner_xy(side_b)
-    lines = shapely.linestrings(np.stack([a_xy, b_xy], axis=1))
+    redo = np.arange(len(side_key))
+    if since is not None:
+        pre, changed = since
+        stale = _members(changed, pack(side_a[:, 0], side_a[:, 1])) | _members(
+            changed, pack(side_b[:, 0], side_b[:, 1])
+        )
+        stale |= ~_members(np.sort(pre.side_key), side_key)
+        redo = np.flatnonzero(stale)
+    lines = shapely.linestrings(np.stack([a_xy[redo], b_xy[redo]], axis=1))
     si, gj = tree.query(lines, predicate="intersects")
-    si, gj = si.astype(np.int64), gj.astype(np.int64)
+    si, gj = redo[si.astype(np.int64)], gj.astype(np.int64)
     A, B = a_xy[si], b_xy[si]
     P, Q = curves.starts[gj], curves.ends[gj]
     oP, oQ = _orient(A, B, P), _orient(A, B, Q)
@@ -669,6 +683,18 @@ def side_crossings(grid: Grid, cells, moved_keys, moved_xy, curves, tree) -> Sid
     hit = ((oP >= 0) != (oQ >= 0)) & (np.sign(oA) != np.sign(oB)) & (oA != 0) & (oB != 0)
     si, gj, oP, oQ, P, Q = si[hit], gj[hit], oP[hit], oQ[hit], P[hit], Q[hit]
     u = oP / (oP - oQ)
+    if since is not None:
+        # The crossings of the sides that did not change, renumbered to the new sides; then
+        # every crossing by side, in the order a full query gives (tree order within a side).
+        by_key = np.argsort(side_key)  # side keys are sorted per orientation, not overall
+        old_si = by_key[np.searchsorted(side_key[by_key], pre.side_key[pre.si])]
+        keep = ~stale[old_si]
+        si = np.concatenate([old_si[keep], si])
+        gj = np.concatenate([pre.gj[keep], gj])
+        u = np.concatenate([pre.u[keep], u])
+        P, Q = curves.starts[gj], curves.ends[gj]
+        o = np.argsort(si, kind="stable")
+        si, gj, u, P, Q = si[o], gj[o], u[o], P[o], Q[o]
     return SideCrossings(
         grid,
         base.moved_keys,

@@ -653,6 +653,7 @@ def _paper_bound_preview(
     whole cut."""
     table = preview_crossings(pre, curves, kept, chains, exempt=blocks)
     start = moved
+    changed_all = []
     for _round in range(tol.PAPER_PREVIEW_ROUNDS):
         if table is None:
             break
@@ -666,6 +667,7 @@ def _paper_bound_preview(
             break
         tilted = _pinned(tilted, *pinned)
         changed = _changed_corners(moved, tilted, grid)
+        changed_all.append(changed)
         moved = tilted
         cx, cy = unpack(changed)
         around = np.column_stack(
@@ -676,7 +678,9 @@ def _paper_bound_preview(
             grid, np.column_stack(unpack(region)), moved.keys, moved.xy, curves, tree
         )
         table = preview_crossings(local, curves, kept, chains, region, blocks)
-    return (moved, pre) if moved is start else (moved, preview(moved))
+    if moved is start:
+        return moved, pre
+    return moved, preview(moved, (pre, np.unique(np.concatenate(changed_all))))
 
 
 def _changed_corners(before, after, grid) -> np.ndarray:
@@ -867,10 +871,17 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
             pre,
         )
 
-    def preview(corners):
-        """Step 1 of ``cut_with(corners)``: its crossings, to measure before cutting."""
+    def preview(corners, since=None):
+        """Step 1 of ``cut_with(corners)``: its crossings, to measure before cutting
+        (``since``: an earlier step 1 and the corners changed after it, to update)."""
         return side_crossings(
-            grid, _with_corner_cells(cells, corners.keys), corners.keys, corners.xy, curves, tree
+            grid,
+            _with_corner_cells(cells, corners.keys),
+            corners.keys,
+            corners.xy,
+            curves,
+            tree,
+            since,
         )
 
     bound = math.degrees(math.atan(2.0 * delta))  # notes E: the cut-corner bound

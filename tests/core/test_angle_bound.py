@@ -153,3 +153,25 @@ def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains, monke
     assert 0 < len(part["X"]) < len(table["X"])
     at = np.array([key[tuple(np.round(x, 12))] for x in part["X"]])
     np.testing.assert_allclose(crossing_angles(part), crossing_angles(table)[at], atol=1e-9)
+
+    # Updating step 1 after moving some corners gives what computing it afresh gives.
+    from core.pipeline import _with_corner_cells
+    from core.repel import Repelled
+
+    some = moved.keys[::7]
+    shifted = Repelled(
+        keys=np.concatenate([moved.keys, some + 1]),  # and corners not moved before
+        xy=np.concatenate([moved.xy, grid.xy(*unpack(some + 1)) + 0.05 * grid.size]),
+        conflicts=moved.conflicts,
+    )
+    changed = np.unique(some + 1)
+    cells_now = _with_corner_cells(_cells_of(pre), shifted.keys)  # more cells than ``pre``'s
+    args = (grid, cells_now, shifted.keys, shifted.xy, curves, seen["tree"])
+    fresh, updated = side_crossings(*args), side_crossings(*args, since=(pre, changed))
+    for name in ("side_key", "a_xy", "b_xy", "si", "gj", "u", "cx"):
+        np.testing.assert_array_equal(getattr(updated, name), getattr(fresh, name), err_msg=name)
+
+
+def _cells_of(pre) -> np.ndarray:
+    """The cells whose sides a step 1 holds (every side's left and right cell)."""
+    return np.unique(np.concatenate([pre.side_left, pre.side_right]), axis=0)
