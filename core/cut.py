@@ -5,7 +5,9 @@ Works on the level-0 cells near the curves (every cell the curves can reach afte
 1. **Crossings.** Each moved cell side ``A → B`` is intersected with the curve segments. A curve
    vertex counts as lying on the left of a side line when its orientation is ``≥ 0``, so a curve
    passing exactly through a side line is counted once, and a curve that only touches a side
-   gives two crossings at one point (a zero-depth excursion, dropped in step 2).
+   gives two crossings at one point (a zero-depth excursion, dropped in step 2). This step is
+   ``side_crossings``, reusable: ``preview_crossings`` builds the crossing table from it alone
+   (the paper variant measures its cut corners there before cutting, pipeline).
 2. **Chords.** Along each loop, the *nodes* are its crossings and its sharp vertices (turning
    more than ``sharp_angle``), in curve order. Between two consecutive nodes the curve lies in
    one cell and is replaced by the straight **chord** between them, so every boundary vertex of
@@ -719,9 +721,9 @@ def preview_crossings(
     """The crossing table ``cut`` would hand on (``Polygons.crossings``) from step 1 alone,
     without building polygons: nodes are the crossings and kept vertices in curve order;
     ``toward`` has four directions per crossing, to the middle of each chord and to the curve
-    point nearest it (the cut's midpoint lies between them, ``MAX_MIDPOINT_SHIFT``). Crossings next to another on the same side (an excursion the cut
-    drops, or refines) are left out. None when a curve of another band is crossed (the cut
-    fails there).
+    point nearest it (the cut's midpoint lies between them, ``MAX_MIDPOINT_SHIFT``). Crossings
+    next to another on the same side (an excursion the cut drops, or refines) are left out.
+    None when a curve of another band is crossed (the cut fails there).
 
     With ``region`` (sorted packed keys of the cells ``pre`` was made of, a part of the
     domain's), only the crossings whose side has both its cells in the region are kept: their
