@@ -158,7 +158,7 @@ def cut(
     in other bands (local refinement, ``pipeline``), so a closed one that crosses none of these
     cells is not a loop inside a cell, and one that crosses a side fails the cut
     (``OTHER_BAND``: the bands are too close to have two sizes). ``pre`` is step 1 already
-    done (``side_crossings`` of the same cells and corners), to be reused.
+    done (``side_crossings`` of the same corners; its cells replace ``cells``), to be reused.
     """
     starts, ends, loop_id, closed = curves.starts, curves.ends, curves.chain, curves.closed
     meshed_loop = closed if chains is None else closed & chains
@@ -404,7 +404,9 @@ def cut(
         mx, my = unpack(moved_keys)
         d_from_moved = np.concatenate([pack(mx - dx, my - dy) for dx in (0, 1) for dy in (0, 1)])
     d_cells = np.unique(np.concatenate([ch_cell_key, d_from_moved, spokes.cells]))
-    assert np.isin(d_cells, pack(cells[:, 0], cells[:, 1])).all(), "a deformed cell was not cut"
+    assert np.isin(d_cells, pack(pre.cells[:, 0], pre.cells[:, 1])).all(), (
+        "a deformed cell was not cut"
+    )
 
     left_key = pack(side_left[:, 0], side_left[:, 1])
     right_key = pack(side_right[:, 0], side_right[:, 1])
@@ -630,6 +632,7 @@ class SideCrossings:
     through a side line is counted once."""
 
     grid: Grid
+    cells: np.ndarray  # (k, 2): the cells whose sides these are
     moved_keys: np.ndarray  # sorted
     moved_xy: np.ndarray
     side_key: np.ndarray
@@ -664,7 +667,7 @@ def side_crossings(
     same corners except the lattice corners ``changed`` (sorted packed keys), only the sides
     that are new or end at a changed corner are intersected again; the result is the same."""
     order = np.argsort(moved_keys)
-    base = SideCrossings(grid, moved_keys[order], moved_xy[order], *([None] * 11))
+    base = SideCrossings(grid, cells, moved_keys[order], moved_xy[order], *([None] * 11))
     side_key, side_a, side_b, side_left, side_right = _side_arrays(cells)
     a_xy, b_xy = base.corner_xy(side_a), base.corner_xy(side_b)
     redo = np.arange(len(side_key))
@@ -699,6 +702,7 @@ def side_crossings(
         si, gj, u, P, Q = si[o], gj[o], u[o], P[o], Q[o]
     return SideCrossings(
         grid,
+        cells,
         base.moved_keys,
         base.moved_xy,
         side_key,

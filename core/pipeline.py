@@ -669,10 +669,7 @@ def _paper_bound_preview(
         changed = _changed_corners(moved, tilted, grid)
         changed_all.append(changed)
         moved = tilted
-        cx, cy = unpack(changed)
-        around = np.column_stack(
-            [np.concatenate([cx, cx - 1, cx, cx - 1]), np.concatenate([cy, cy, cy - 1, cy - 1])]
-        )
+        around = _with_corner_cells(np.zeros((0, 2), np.int64), changed)
         region = quadtree._dilate(around, 1, grid.n)
         local = side_crossings(
             grid, np.column_stack(unpack(region)), moved.keys, moved.xy, curves, tree
@@ -856,10 +853,10 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
 
     def cut_with(corners, kept, pre=None):
         """The cut with the corners ``corners`` moved (they and the cells around them);
-        ``pre`` is its step 1 when already done (``preview``)."""
+        ``pre`` is its step 1 when already done (``preview``), with its cells."""
         return cut(
             grid,
-            _with_corner_cells(cells, corners.keys),
+            _with_corner_cells(cells, corners.keys) if pre is None else pre.cells,
             corners.keys,
             corners.xy,
             curves,
@@ -920,8 +917,8 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
             if crowded.any():
                 return [(CROWDED_FEATURE, pin_xy[crowded])]
         pre = preview(moved)
+        plain, plain_pre = moved, pre
         if settings.quality == "paper":
-            plain = moved
             moved, pre = _paper_bound_preview(
                 moved,
                 pre,
@@ -936,9 +933,10 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
                 around,
             )
         polys = cut_with(moved, kept, pre)
-        if polys.conflicts and settings.quality == "paper" and moved is not plain:
-            moved = plain  # the preview's moves fail the cut: the paper's corners
-            polys = cut_with(moved, kept)
+        if polys.conflicts and moved is not plain:
+            # The preview's moves fail the cut: the paper's corners, and their step 1.
+            moved, pre = plain, plain_pre
+            polys = cut_with(moved, kept, pre)
         timer.lap("cut", 0.4)
         if not polys.conflicts or len(polys.retry_segments) == 0:
             break

@@ -165,13 +165,8 @@ def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains, monke
         conflicts=moved.conflicts,
     )
     changed = np.unique(some + 1)
-    cells_now = _with_corner_cells(_cells_of(pre), shifted.keys)  # more cells than ``pre``'s
+    cells_now = _with_corner_cells(pre.cells, shifted.keys)  # more cells than ``pre``'s
     args = (grid, cells_now, shifted.keys, shifted.xy, curves, seen["tree"])
     fresh, updated = side_crossings(*args), side_crossings(*args, since=(pre, changed))
     for name in ("side_key", "a_xy", "b_xy", "si", "gj", "u", "cx"):
         np.testing.assert_array_equal(getattr(updated, name), getattr(fresh, name), err_msg=name)
-
-
-def _cells_of(pre) -> np.ndarray:
-    """The cells whose sides a step 1 holds (every side's left and right cell)."""
-    return np.unique(np.concatenate([pre.side_left, pre.side_right]), axis=0)
