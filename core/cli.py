@@ -70,6 +70,8 @@ def _print_report(mesh: QuadMesh, out) -> None:
                 f", refined {st['refinements']}x to {st['size_finest']:.6g} near "
                 f"{st['refined_length']:.6g} of the curves' length"
             )
+            if "refinement" in st:  # zones around the places, or whole bands of curves
+                size_note += f" (by {st['refinement']})"
         print(size_note, file=out)
         times = [(k[2:], v) for k, v in mesh.stats.items() if k.startswith("t_")]
         print("timings: " + ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in times), file=out)

@@ -146,6 +146,7 @@ def cut(
     points: np.ndarray | None = None,
     chains: np.ndarray | None = None,
     pre: SideCrossings | None = None,
+    zone=None,
 ) -> Polygons:
     """Cut the level-0 ``cells (k, 2)`` near the curves; see the module docstring.
 
@@ -159,6 +160,9 @@ def cut(
     cells is not a loop inside a cell, and one that crosses a side fails the cut
     (``OTHER_BAND``: the bands are too close to have two sizes). ``pre`` is step 1 already
     done (``side_crossings`` of the same corners; its cells replace ``cells``), to be reused.
+    ``zone`` (``refine.CutZone``, local refinement) says which cells this cut may mesh, which
+    it must subdivide although they are neither cut nor deformed, and on which sides the
+    middle is a node of the polygons; with it, curves may leave into another depth's cells.
     """
     starts, ends, loop_id, closed = curves.starts, curves.ends, curves.chain, curves.closed
     meshed_loop = closed if chains is None else closed & chains
@@ -176,7 +180,7 @@ def cut(
     A, B, P, Q = a_xy[si], b_xy[si], starts[gj], ends[gj]
 
     # ---- 1. crossings (side_crossings) ----------------------------------------------------
-    if chains is not None and not chains[loop_id[gj]].all():
+    if zone is None and chains is not None and not chains[loop_id[gj]].all():
         # A curve of another band reaches these cells: the bands are too close for two sizes.
         return _failed([(OTHER_BAND, cx[~chains[loop_id[gj]]])])
     e = B - A
@@ -219,6 +223,8 @@ def cut(
             & (nodes.side == nodes.side[nxt])
             & (np.arange(len(nxt)) != nxt)
         )
+        if zone is not None:  # a curve that leaves into another depth's cells is not dipping
+            same &= zone.allowed(nodes.entered)
         if not same.any():
             break
         idx = np.flatnonzero(same)
@@ -255,6 +261,12 @@ def cut(
     has_next = nxt != np.arange(n_nodes)
     prev[nxt[has_next]] = np.flatnonzero(has_next)
     bad = node_is_cross & np.any(nodes.exited != node_cell[prev], axis=1)
+    if zone is not None:
+        # Between leaving this depth's cells and coming back the curve is not ours; an open
+        # chain whose end lies at another depth starts here with a crossing.
+        has_prev = np.zeros(n_nodes, bool)
+        has_prev[nxt[has_next]] = True
+        bad &= zone.allowed(node_cell[prev]) & has_prev
     if bad.any():
         conflicts.append((NUMERIC, node_xy[bad]))
     if np.any(node_cell[:, 0] == np.iinfo(np.int64).min):
@@ -266,6 +278,9 @@ def cut(
     ch_b = nxt[ch_a]
     ch_chain = node_loop[ch_a]
     ch_cell = node_cell[ch_a]
+    if zone is not None:  # chords in another depth's cells are that depth's
+        mine = zone.allowed(ch_cell)
+        ch_a, ch_b, ch_chain, ch_cell = ch_a[mine], ch_b[mine], ch_chain[mine], ch_cell[mine]
     ch_cell_key = pack(ch_cell[:, 0], ch_cell[:, 1])
     pa, pb = node_xy[ch_a], node_xy[ch_b]
     # Nodes of a junction (one per chain end meeting there) share one key.
@@ -403,6 +418,11 @@ def cut(
     if len(moved_keys):
         mx, my = unpack(moved_keys)
         d_from_moved = np.concatenate([pack(mx - dx, my - dy) for dx in (0, 1) for dy in (0, 1)])
+    if zone is not None:
+        mx, my = unpack(d_from_moved)
+        d_from_moved = np.concatenate(
+            [d_from_moved[zone.allowed(np.column_stack([mx, my]))], zone.forced]
+        )
     d_cells = np.unique(np.concatenate([ch_cell_key, d_from_moved, spokes.cells]))
     assert np.isin(d_cells, pack(pre.cells[:, 0], pre.cells[:, 1])).all(), (
         "a deformed cell was not cut"
@@ -459,6 +479,19 @@ def cut(
     mid_key_side = np.concatenate(
         [side_key[whole], NONGRID + n_fixed + np.arange(n_side_edges - n_whole, dtype=np.int64)]
     )
+    # On a transition side (a finer depth's cells across), the finer cells' shared corner, the
+    # side's middle, is the midpoint of the piece that holds it (the pipeline templates the
+    # quads there against the finer cells' nodes).
+    at_middle = np.zeros(n_side_edges, bool)
+    if zone is not None and len(zone.transition_sides):
+        t_sorted = ct[o]
+        first_i, last_i = np.flatnonzero(first_on_side), np.flatnonzero(last_on_side)
+        e_t0 = np.concatenate([np.zeros(n_whole + len(first_i)), t_sorted[inner], t_sorted[last_i]])
+        e_t1 = np.concatenate([t_sorted[first_i], t_sorted[inner + 1], np.ones(len(last_i))])
+        e_t1 = np.concatenate([np.ones(n_whole), e_t1])
+        at_middle = np.isin(side_key[e_side], zone.transition_sides) & (e_t0 < 0.5) & (e_t1 > 0.5)
+        at_middle[:n_whole] = False  # a whole side's midpoint is its middle already
+        mid_key_side[at_middle] = side_key[e_side[at_middle]]
     next_free = n_fixed + (n_side_edges - n_whole)
 
     lk = np.where(np.isin(left_key, d_cells), left_key, -1)
@@ -574,6 +607,8 @@ def cut(
         ]
     )
     mid_xy = (tail_xy[e_first] + head_xy[e_first]) / 2
+    if at_middle.any():
+        mid_xy[np.flatnonzero(at_middle)] = (a_xy[e_side[at_middle]] + b_xy[e_side[at_middle]]) / 2
     chord_plain = mid_xy[n_side_edges : n_side_edges + n_ch].copy()
     if n_ch:
         on_curve = _chord_midpoints_on_curve(

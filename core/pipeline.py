@@ -12,14 +12,21 @@ D is found before the tree: repelling and cutting depend only on the curves and 
 the tree can be built once with every D cell and its side neighbours as required leaves
 (constraints C1 and C2 of the notes hold by construction).
 
-Refinement is local to *bands*: the curves (chains and isolated points) closer than
-``BAND_GAP`` cells to each other. Where the cut is not resolved at the cell size (curves closer
-than about a cell, a curve tighter than a cell, two sharp vertices in one cell), the band
-holding the trouble gets half the cell size and is cut again, down to ``min_size``; the other
-bands keep theirs. All curves at one depth (number of halvings) are cut together on that depth's
-lattice, which nests in the finest one; the tree then takes each depth's D cells at their own
-level, and the graded template cells make the transitions between bands. Inside a band C1 still
-holds: every subdivided cell of a band is at one level (``docs/design.md`` section 6).
+Refinement is local. Where the cut is not resolved at the cell size (curves closer than about
+a cell, a curve tighter than a cell, two sharp vertices in one cell), the cells there get half
+the cell size and are cut again, down to ``min_size``. Each depth (number of halvings) is cut
+on its own lattice, which nests in the finest one, and the tree takes each depth's D cells at
+their own level. Two ways to choose the cells (``docs/design.md`` section 6):
+
+- *zones* (``refine.py``, ``_mesh_by_zones``): the cells around a narrow place (a neck, a thin
+  strip, a small loop) and two rings more; the two cuts conform along a zone's border, and the
+  quads there are held to the bounds the same quads keep elsewhere, or the zone grows;
+- *bands* (``_mesh_by_bands``): the curves (chains and isolated points) closer than
+  ``BAND_GAP`` cells to each other, refined whole; the graded template cells make the
+  transitions between bands, and inside a band C1 holds as in the paper.
+
+Zones are tried first (quality="paper", for narrow places); where they do not pay off or do
+not resolve the input, bands refine instead, from the first failure on.
 """
 
 from __future__ import annotations
@@ -29,6 +36,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import shapely
@@ -38,6 +46,7 @@ from . import tolerances as tol
 from .cut import (
     CLOSE_CURVES,
     CROWDED_FEATURE,
+    LOOP_IN_CELL,
     NONGRID,
     OTHER_BAND,
     cut,
@@ -55,8 +64,10 @@ from .geometry import components, cross2, segment_tree
 from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
 from .quality import corner_angles
+from .refine import SAME_NODE, Zones, matched_nodes, transition_quads
 from .repel import (
     clear_features,
+    corner_positions,
     crossing_angles,
     curve_clearance,
     deepen_moves,
@@ -70,6 +81,17 @@ log = logging.getLogger(__name__)
 
 NOT_CONVEX = "a polygon around a sharp corner came out non-convex"
 GRADED_INTO = "a finer part of the boundary grades into these cells"
+BORDER_CORNER = "a corner where the cell size changes lies too close to a curve"
+FEATURE_AT_BORDER = "a sharp corner or point lies where the cell size changes"
+NOT_CONFORMING = "the cells of two sizes do not share their nodes here"
+TRANSITION_ANGLE = "where the cell size changes, a quad's angles are worse than elsewhere"
+
+#: Rounds of zone refinement (each recuts the depths that changed) before whole bands refine
+#: instead: a place zones resolve takes 2-4 (one per halving, one or two to widen a border).
+LOCAL_ROUNDS = 12
+
+#: A zone whose border does not work out somewhere grows this many coarse cells outwards there.
+WIDEN_RING = 2
 
 #: How many times a cut whose chords pass too close to cell corners is retried at the same size,
 #: with those chords added to the repelling geometry, before the size is halved.
@@ -114,8 +136,9 @@ def quad_mesh(
         (ALGORITHM_NOTES.md E); better angles, about a third more time (docs/angle-bound.md).
     min_size : float, optional
         Smallest cell size refinement may reach (default s / 64). Refinement halves the cell
-        size of the band of curves (those within ``BAND_GAP`` cells of each other) where the
-        cut is not resolved, and stops early at ``max_elements``.
+        size where the cut is not resolved: in a zone around a narrow place (quality="paper"),
+        or for the band of curves (those within ``BAND_GAP`` cells of each other) there; it
+        stops early at ``max_elements``. ``stats["refinement"]`` says which.
     max_elements : int
         Refuse, before any work, a request estimated to exceed this many quads.
     progress : callable(stage, fraction), optional
@@ -141,40 +164,28 @@ def quad_mesh(
     tree = segment_tree(curves.starts, curves.ends)
     region_of = _region_locator(dom)
 
-    bands = _Bands.of(dom)
     base = quadtree.grid_for(dom.bounds, float(size))
     settings = _Settings(repel, delta, grading, sharp_angle, quality)
     timer = _Timer(progress)
-    depth = np.zeros(bands.n, np.int64)  # halvings of the cell size, per chain and point
-    cuts: dict[int, tuple[bytes, object]] = {}  # depth -> (its curves, their cut), reused
-    while True:
-        failed = None
-        levels = []
-        for d in np.unique(depth).tolist():
-            here = depth == d
-            if d not in cuts or cuts[d][0] != here.tobytes():
-                got = _cut_level(
-                    dom, base, d, here, bands, curves, tree, region_of, settings, timer
-                )
-                cuts[d] = (here.tobytes(), got)
-            got = cuts[d][1]
-            if not isinstance(got, _LevelCut):
-                failed = (got, d)
-                break
-            levels.append(got)
-        if failed is None:
-            result = _finish(base, levels, region_of, settings, timer)
-            if isinstance(result, QuadMesh):
-                break
-            failed = result
-        depth = _refined(dom, base, bands, depth, *failed, min_size, max_elements)
+    job = _Job(dom, base, curves, tree, region_of, settings, timer, min_size, max_elements)
+    first = job.cut(0, job.everything())
+    if isinstance(first, _LevelCut):
+        result = _finish(base, [first], region_of, settings, timer)
+        failed = None if isinstance(result, QuadMesh) else result
+    else:
+        result, failed = None, (first, 0)
+    refinement = {"refinements": 0, "size_finest": base.size, "refined_length": 0.0}
+    if failed is not None:
+        try:
+            result, refinement = _mesh_by_zones(job, first, failed)
+        except _UseBands as why:
+            log.info("refining whole bands: %s", why)
+            result, refinement = _mesh_by_bands(job, first, failed)
     stats = dict(result.stats)
     stats["t_validate"] = t_validate
     stats["t_total"] = time.perf_counter() - t_start
-    stats["refinements"] = int(depth.max())
     stats["size_requested"] = float(size)
-    stats["size_finest"] = base.size / 2.0 ** int(depth.max())
-    stats["refined_length"] = float(bands.length[depth > 0].sum())
+    stats.update(refinement)
     return QuadMesh(
         result.vertices,
         result.quads,
@@ -184,6 +195,135 @@ def quad_mesh(
         stats,
         result.origin,
     )
+
+
+class _UseBands(Exception):
+    """Refinement zones do not pay off for this input (or do not resolve it): refine whole
+    bands instead (``_mesh_by_bands``)."""
+
+
+@dataclass(frozen=True)
+class _Job:
+    """What every refinement round needs: the domain, its curves and the options."""
+
+    dom: ValidDomain
+    base: Grid
+    curves: object  # _Curves
+    tree: shapely.STRtree
+    region_of: Callable
+    settings: object  # _Settings
+    timer: object  # _Timer
+    min_size: float
+    max_elements: int
+
+    @property
+    def bands(self) -> _Bands:
+        if "_bands" not in self.__dict__:  # built on the first refinement only
+            object.__setattr__(self, "_bands", _Bands.of(self.dom))
+        return self.__dict__["_bands"]
+
+    def everything(self) -> _ZoneScope:
+        """The scope of the unrefined cut: every curve at depth 0."""
+        return _ZoneScope(Zones(), None)
+
+    def cut(self, d: int, scope):
+        return _cut_level(
+            self.dom,
+            self.base,
+            d,
+            scope,
+            self.curves,
+            self.tree,
+            self.region_of,
+            self.settings,
+            self.timer,
+        )
+
+
+#: The conflicts that refinement zones handle: two curve pieces close together (a narrow neck,
+#: a thin strip, a hole near its outline) and loops smaller than a cell, places that are small
+#: by nature. A curve that bends too tightly for the size usually does so along much of its
+#: length (the lake's shore), where whole bands are cheaper (docs/design.md section 6).
+ZONE_REASONS = (CLOSE_CURVES, LOOP_IN_CELL)
+
+
+def _mesh_by_zones(job: _Job, first, failed):
+    """Refine zones around the places that ``failed`` names until every depth is cut and the
+    transitions keep their angles: ``(QuadMesh, refinement stats)``. Raises ``_UseBands`` where
+    zones do not pay off: another kind of conflict, a zone over ``ZONE_SHARE`` of its band,
+    more than ``LOCAL_ROUNDS`` rounds, or a place refining does not change."""
+    if job.settings.quality == "tilt":
+        # Its quads keep [45°, 135°]; the templated cut quads at a zone's border do not (the
+        # thin strip of test_refinement: 12 rounds of widening, then bands anyway).
+        raise _UseBands('quality="tilt" keeps [45°, 135°], which zone borders do not')
+    if not all(reason in ZONE_REASONS for reason, _ in failed[0]):
+        raise _UseBands(f"{failed[0][0][0]} (not a place zones refine)")
+    zones = Zones()
+    cuts = {0: ((zones.signature(0), id(None)), first)}
+    levels = [first] if isinstance(first, _LevelCut) else []
+    for _round in range(LOCAL_ROUNDS):
+        zones = _refined_zones(job, zones, *failed)
+        zones = _widened_at_crowded_pins(job.base, zones, levels, job.tree)
+
+        def plan(d, levels, zones=zones):
+            coarser = levels[-1] if levels else None
+            return (zones.signature(d), id(coarser)), _ZoneScope(zones, coarser)
+
+        levels, failed = _cut_depths(job, cuts, range(zones.depths), plan)
+        if failed is None:
+            result = _finish(job.base, levels, job.region_of, job.settings, job.timer, zones)
+            if isinstance(result, QuadMesh):
+                finest = zones.depths - 1
+                return result, {
+                    "refinement": "zones",
+                    "refinements": finest,
+                    "size_finest": job.base.size / 2.0**finest,
+                    "refined_length": _refined_length(job.base, zones, job.curves),
+                }
+            failed = result
+    raise _UseBands(f"not resolved after {LOCAL_ROUNDS} rounds of zones")
+
+
+def _cut_depths(job: _Job, cuts: dict, depths, plan):
+    """Cut each of ``depths`` in order, coarsest first, reusing ``cuts[d]`` (``(signature,
+    cut)``) while its signature is unchanged; ``plan(d, levels so far) -> (signature, scope)``.
+    Returns the levels cut and None, or those before the first failure and ``(conflicts, d)``."""
+    levels: list[_LevelCut] = []
+    for d in depths:
+        signature, scope = plan(d, levels)
+        if d not in cuts or cuts[d][0] != signature:
+            cuts[d] = (signature, job.cut(d, scope))
+        got = cuts[d][1]
+        if not isinstance(got, _LevelCut):
+            return levels, (got, d)
+        levels.append(got)
+    return levels, None
+
+
+def _mesh_by_bands(job: _Job, first, failed):
+    """Refine whole bands (items closer than ``BAND_GAP`` cells) where ``failed`` says, until
+    every depth is cut: ``(QuadMesh, refinement stats)``."""
+    bands = job.bands
+    depth = np.zeros(bands.n, np.int64)  # halvings of the cell size, per chain and point
+    cuts: dict[int, tuple[bytes, object]] = {0: (np.ones(bands.n, bool).tobytes(), first)}
+    while True:
+        depth = _refined_bands(job, depth, *failed)
+
+        def plan(d, _levels, depth=depth):
+            here = depth == d
+            return here.tobytes(), _BandScope(here, bands)
+
+        levels, failed = _cut_depths(job, cuts, np.unique(depth).tolist(), plan)
+        if failed is None:
+            result = _finish(job.base, levels, job.region_of, job.settings, job.timer)
+            if isinstance(result, QuadMesh):
+                return result, {
+                    "refinement": "bands",
+                    "refinements": int(depth.max()),
+                    "size_finest": job.base.size / 2.0 ** int(depth.max()),
+                    "refined_length": float(bands.length[depth > 0].sum()),
+                }
+            failed = result
 
 
 @dataclass(frozen=True)
@@ -245,14 +385,31 @@ class _Bands:
         return out
 
 
+class _BandScope(NamedTuple):
+    """What one depth cuts with band refinement: the items ``here`` of ``bands``."""
+
+    here: np.ndarray
+    bands: _Bands
+
+
+class _ZoneScope(NamedTuple):
+    """What one depth cuts with zones: the cells ``zones`` meshes at it; ``coarser`` is the
+    cut of the depth above (None at depth 0)."""
+
+    zones: Zones
+    coarser: object
+
+
 @dataclass(frozen=True)
 class _LevelCut:
-    """The cut (and tilt) of every curve at one depth: cell size ``grid.size``."""
+    """The cut (and tilt) at one depth: cell size ``grid.size``."""
 
     depth: int
+    grid: Grid
     polys: object  # cut.Polygons
     moved: object  # repel.Repelled
     centres: np.ndarray | None
+    zone: object  # refine.CutZone
 
 
 def _level_grid(base: Grid, depth: int) -> Grid:
@@ -260,10 +417,74 @@ def _level_grid(base: Grid, depth: int) -> Grid:
     return Grid(origin=base.origin, size=base.size / 2.0**depth, levels=base.levels + depth)
 
 
-def _refined(dom, base, bands, depth, conflicts, at_depth, min_size, max_elements):
+def _segment_depths(base, zones, curves):
+    """``(m,)``: the depth that meshes the middle of each curve segment."""
+    finest = zones.depths - 1
+    mid = (curves.starts + curves.ends) / 2
+    return zones.depth_at(_level_grid(base, finest).cell_of(mid), finest)
+
+
+def _refined_length(base, zones, curves) -> float:
+    """Length of the curves meshed finer than the requested size."""
+    if zones.depths == 1:
+        return 0.0
+    length = np.linalg.norm(curves.ends - curves.starts, axis=1)
+    return float(length[_segment_depths(base, zones, curves) > 0].sum())
+
+
+def _refined_zones(job: _Job, zones, conflicts, at_depth):
+    """``zones`` with the places of ``conflicts`` (a list of ``(reason, xy)``, found at depth
+    ``at_depth``, or None when found after the depths were joined) refined: the cells around
+    them, and ``ZONE_RING`` more, one halving deeper.
+
+    A conflict within ``ZONE_RING`` cells of a coarser depth is a transition that did not work
+    out there: the zone grows outwards instead of going deeper. Raises ``_UseBands`` where a
+    zone would cover more than ``ZONE_SHARE`` of its band's cells (its borders would cost more
+    than it saves), where refining changes nothing, or past ``min_size`` or
+    ``max_elements`` (band refinement then reports it)."""
+    base, curves, tree = job.base, job.curves, job.tree
+    reason, where = conflicts[0][0], np.reshape(conflicts[0][1], (-1, 2))[0]
+    at = np.concatenate([np.reshape(xy, (-1, 2)) for _, xy in conflicts])
+    if at_depth is None:
+        finest = zones.depths - 1
+        depth_of = zones.depth_at(_level_grid(base, finest).cell_of(at), finest)
+        at_depth = int(depth_of.max())
+        at = at[depth_of == at_depth]
+    cells = _level_grid(base, at_depth).cell_of(at)
+    border = zones.near_border(at_depth, cells)
+    deeper = zones.refine(at_depth, cells[~border]) if (~border).any() else zones
+    if border.any():
+        deeper = deeper.refine(at_depth - 1, cells[border] >> 1, WIDEN_RING)
+    fix = at_depth - 1 if border.any() else at_depth
+    fix_grid = _level_grid(base, fix)
+    band = _curve_cells(job.dom, job.bands, curves, tree, fix_grid, at)
+    refined = np.isin(pack(band[:, 0], band[:, 1]), deeper.refined_at(fix))
+    if len(band) and refined.mean() > tol.ZONE_SHARE:
+        raise _UseBands(f"a zone would cover most of its band at size {fix_grid.size:.6g}")
+    if deeper.same_as(zones):
+        raise _UseBands(f"refining does not change the cells near {where} ({reason})")
+    finest = deeper.depths - 1
+    length = np.linalg.norm(curves.ends - curves.starts, axis=1)
+    seg_depth = _segment_depths(base, deeper, curves)
+    finer = _estimate_elements(job.dom, base.size, float((length * 2.0**seg_depth).sum()))
+    if finer > job.max_elements or base.size / 2.0**finest < job.min_size * (1.0 - 1e-12):
+        raise _UseBands("past min_size or max_elements")
+    log.info(
+        "not resolved at size %.6g near %s (%s); %s",
+        base.size / 2.0**at_depth,
+        where,
+        reason,
+        "refining there" if (~border).any() else "widening the finer zone there",
+    )
+    return deeper
+
+
+def _refined_bands(job: _Job, depth, conflicts, at_depth):
     """``depth`` with the bands that hold ``conflicts`` (a list of ``(reason, xy)``, found at
     ``at_depth``) one halving deeper; raises when that passes ``min_size`` or
     ``max_elements``."""
+    dom, base, bands = job.dom, job.base, job.bands
+    min_size, max_elements = job.min_size, job.max_elements
     reason, where = conflicts[0][0], np.reshape(conflicts[0][1], (-1, 2))[0]
     at = np.concatenate([np.reshape(xy, (-1, 2)) for _, xy in conflicts])
     if reason == OTHER_BAND:  # a coarser band's curve reaches finer cells: that band refines
@@ -301,6 +522,45 @@ def _refined(dom, base, bands, depth, conflicts, at_depth, min_size, max_element
         bands.n,
     )
     return deeper
+
+
+def _curve_cells(dom, bands, curves, tree, grid, at=None) -> np.ndarray:
+    """``(k, 2)``: the cells of ``grid`` near the curves and points, or only near those of the
+    bands (items closer than ``BAND_GAP`` cells) that hold the points ``at``."""
+    items = np.ones(bands.n, bool)
+    if at is not None:
+        items = bands.band_of(items, at, tol.BAND_GAP * grid.size)
+    seg = items[: bands.n_chains][curves.chain]
+    points = np.reshape(dom.points, (-1, 2))[items[bands.n_chains :]]
+    starts = np.concatenate([curves.starts[seg], points])
+    ends = np.concatenate([curves.ends[seg], points])
+    return _near_cells(grid, starts, ends, tree, 0.45 * grid.size)
+
+
+def _widened_at_crowded_pins(base, zones, levels, tree, rounds: int = 8):
+    """``zones`` grown outwards wherever a border corner would lie too close to a curve
+    (``BORDER_CORNER``), predicted from the coarser depths' corners as this round cut them.
+
+    A border corner stays where the coarser cut put it (refine.py, rule 1), so a border that a
+    curve crosses near a coarse side's middle cannot be cut: without the prediction each such
+    place costs a round that recuts every depth (three rounds on the lake's shoreline, when
+    zones were tried for its bends)."""
+    for _ in range(rounds):
+        grown = zones
+        for e in range(1, min(zones.depths, len(levels) + 1)):
+            corner, a, b = grown.border_corners(e)
+            if len(corner) == 0:
+                continue
+            at = corner_positions(levels[e - 1].grid, levels[e - 1].moved)
+            xy = (at(a) + at(b)) / 2.0
+            fine = _level_grid(base, e)
+            crowded = curve_clearance(tree, xy) < tol.MIN_CORNER_CLEARANCE * fine.size
+            if crowded.any():
+                grown = grown.refine(e - 1, fine.cell_of(xy[crowded]) >> 1)
+        if grown is zones:
+            break
+        zones = grown
+    return zones
 
 
 def _check_options(dom, size, repel, delta, grading, sharp_angle, min_size, max_elements):
@@ -821,42 +1081,96 @@ def _unique_cells(cells: np.ndarray) -> np.ndarray:
     return np.column_stack(unpack(np.unique(pack(cells[:, 0], cells[:, 1]))))
 
 
-def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, timer):
-    """Repel, cut (and tilt) the curves ``here`` (items of ``bands``) at depth ``d``: a
-    ``_LevelCut``, or the conflicts (a list of ``(reason, xy)``) where it is not resolved."""
+def _cut_level(dom, base, d, scope, curves, tree, region_of, settings, timer):
+    """Repel, cut (and tilt) depth ``d``'s part of the curves: a ``_LevelCut``, or the
+    conflicts (a list of ``(reason, xy)``) where it is not resolved.
+
+    ``scope`` says which part: ``_BandScope`` (the items ``here`` of ``bands``, whole curves)
+    or ``_ZoneScope`` (the cells ``zones`` meshes at depth d; ``coarser`` is the cut of depth
+    d − 1, whose border corners this one keeps)."""
     grid = _level_grid(base, d)
     s = grid.size
     delta = settings.delta
     d_abs = delta * s
-    chains = here[: bands.n_chains]
-    points = np.reshape(dom.points, (-1, 2))[here[bands.n_chains :]]
-    on_seg = chains[curves.chain]
     starts, ends = curves.starts, curves.ends
-    feature = curves.features(settings.sharp_angle, s) & chains[curves.vchain]
-    cells = _near_cells(grid, starts[on_seg], ends[on_seg], tree, d_abs * (1.0 + 1e-6))
+    feature = curves.features(settings.sharp_angle, s)
+    points = np.reshape(dom.points, (-1, 2))
+    if isinstance(scope, _BandScope):
+        zone = None
+        chains = scope.here[: scope.bands.n_chains]
+        points = points[scope.here[scope.bands.n_chains :]]
+        feature &= chains[curves.vchain]
+        tips = curves.xy[curves.tip & chains[curves.vchain]]
+        preview_chains = chains  # a curve of another band fails the preview as the cut
+        on_seg = chains[curves.chain]
+        cells = _near_cells(grid, starts[on_seg], ends[on_seg], tree, d_abs * (1.0 + 1e-6))
+    else:
+        zones = scope.zones
+        zone = zones.cut_zone(d)
+        if d == 0:
+            near = np.arange(len(starts))
+        else:  # only the curves in the finer zone
+            zc = np.column_stack(unpack(zones.refined[d - 1]))
+            lo = base.origin + zc * (2.0 * s)
+            boxes = shapely.box(lo[:, 0], lo[:, 1], lo[:, 0] + 2.0 * s, lo[:, 1] + 2.0 * s)
+            near = np.unique(tree.query(boxes, predicate="dwithin", distance=s)[1])
+        cells = _near_cells(grid, starts[near], ends[near], tree, d_abs * (1.0 + 1e-6))
+        cells = cells[zone.allowed(cells)]
+        feature[feature] = zone.allowed(grid.cell_of(curves.xy[feature]))
+        points = points[zone.allowed(grid.cell_of(points))] if len(points) else points
+        # A closed chain that crosses no cell here is a loop inside one cell only if it starts
+        # in a cell of this depth (otherwise another depth meshes it).
+        first_vertex = np.searchsorted(curves.vchain, np.arange(len(curves.closed)))
+        chains = zone.allowed(grid.cell_of(curves.xy[first_vertex]))
+        tips = curves.xy[curves.tip]
+        preview_chains = None  # curves may leave into another depth's cells
     # Kept vertices and isolated points split their cell and the cells beside it (cut._spokes):
-    # the block of cells around them must be cut.
+    # the block of cells around them must be cut, at this depth.
     around_of = np.concatenate([curves.xy[feature], points])
     around = np.zeros(0, np.int64)
     if len(around_of):
-        around = quadtree._dilate(grid.cell_of(around_of), 2, grid.n)
+        block = grid.cell_of(around_of)
+        if zone is not None:
+            at_border = np.zeros(len(block), bool)
+            for ox in range(-2, 3):  # its moved cell may be a lattice cell's neighbour
+                for oy in range(-2, 3):
+                    at_border |= ~zone.allowed(block + (ox, oy))
+            if at_border.any():
+                return [(FEATURE_AT_BORDER, around_of[at_border])]
+        around = quadtree._dilate(block, 2, grid.n)
         cells = _unique_cells(np.concatenate([cells, np.column_stack(unpack(around))]))
+    if zone is not None and len(zone.forced):
+        cells = _unique_cells(np.concatenate([cells, np.column_stack(unpack(zone.forced))]))
     # Candidate corners: every corner of those cells.
     cx, cy = cells[:, 0], cells[:, 1]
     ck = np.unique(np.concatenate([pack(cx + dx, cy + dy) for dx in (0, 1) for dy in (0, 1)]))
     kx, ky = unpack(ck)
     pin_keys, pin_xy, stars = _snapped_points(grid, points)
+    border_keys, border_xy = _border_pins(scope, d)
+    if len(border_keys):
+        crowded = curve_clearance(tree, border_xy) < tol.MIN_CORNER_CLEARANCE * s
+        if crowded.any():
+            return [(BORDER_CORNER, border_xy[crowded])]
+        other = ~np.isin(pin_keys, border_keys)
+        pin_keys = np.concatenate([pin_keys[other], border_keys])
+        pin_xy = np.concatenate([pin_xy[other], border_xy])
     guides = curves.guides(feature, s, delta)
     if len(stars):
         guides = tuple(np.concatenate([g, pg]) for g, pg in zip(guides, _point_guides(stars, s)))
     feature_xy = np.concatenate([curves.xy[feature], stars])
+
+    def cells_for(corners):
+        """The cells to cut with ``corners`` moved: they and the cells around them, of this
+        depth."""
+        with_corners = _with_corner_cells(cells, corners.keys)
+        return with_corners if zone is None else with_corners[zone.allowed(with_corners)]
 
     def cut_with(corners, kept, pre=None):
         """The cut with the corners ``corners`` moved (they and the cells around them);
         ``pre`` is its step 1 when already done (``preview``), with its cells."""
         return cut(
             grid,
-            _with_corner_cells(cells, corners.keys) if pre is None else pre.cells,
+            cells_for(corners) if pre is None else pre.cells,
             corners.keys,
             corners.xy,
             curves,
@@ -866,6 +1180,7 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
             stars,
             chains,
             pre,
+            zone,
         )
 
     def preview(corners, since=None):
@@ -873,7 +1188,7 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
         (``since``: an earlier step 1 and the corners changed after it, to update)."""
         return side_crossings(
             grid,
-            _with_corner_cells(cells, corners.keys),
+            cells_for(corners),
             corners.keys,
             corners.xy,
             curves,
@@ -895,7 +1210,7 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
             delta,
             guides=guides,
             features=feature_xy,
-            tips=curves.xy[curves.tip & chains[curves.vchain]],
+            tips=tips,
         )
         kept = feature
         if len(feature_xy):
@@ -926,7 +1241,7 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
                 grid,
                 curves,
                 kept,
-                chains,
+                preview_chains,
                 tree,
                 (pin_keys, pin_xy),
                 bound,
@@ -954,33 +1269,49 @@ def _cut_level(dom, base, d, here, bands, curves, tree, region_of, settings, tim
             polys, moved, grid, tree, lambda corners: cut_with(corners, kept), (pin_keys, pin_xy)
         )
         timer.lap("tilt", 0.45)
-    return _LevelCut(d, polys, moved, centres)
+    return _LevelCut(d, grid, polys, moved, centres, zone)
 
 
-def _finish(base, levels, region_of, settings, timer):
-    """The quadtree around every depth's cut cells, their subdivision, the templates and the
-    assembly: a QuadMesh, or ``(conflicts, depth)`` naming the depth whose curves must refine.
+def _border_pins(scope, d):
+    """The corners of depth d on its border with depth d − 1 and where they stay: a coarse
+    lattice corner where the coarser cut put it, a coarse side's middle exactly between that
+    side's ends (refine.py, rule 1). None for bands (they do not touch)."""
+    if d == 0 or isinstance(scope, _BandScope):
+        return np.zeros(0, np.int64), np.zeros((0, 2))
+    corner, a, b = scope.zones.border_corners(d)
+    at = corner_positions(scope.coarser.grid, scope.coarser.moved)
+    return pack(corner[:, 0], corner[:, 1]), (at(a) + at(b)) / 2.0
+
+
+def _finish(base, levels, region_of, settings, timer, zones=None):
+    """The quadtree around every depth's cut cells, their subdivision, the transitions between
+    depths (``zones``, when they refine), the templates and the assembly: a QuadMesh, or
+    ``(conflicts, depth)`` (depth None when not known) where it must refine.
 
     Depth d's lattice nests in the finest one (depth K) with a scale of 2**(K − d): its
     doubled-lattice keys are scaled onto the finest doubled lattice, and its other keys are
-    offset so that the depths never share one (their cells are apart: the cut refuses another
-    band's curve, ``OTHER_BAND``, and the tree reports cells graded into, ``GRADED_INTO``).
+    offset so that the depths never share one, except where ``refine.matched_nodes`` joins a
+    zone's border nodes. Bands are apart: the cut refuses another band's curve
+    (``OTHER_BAND``) and the tree reports cells graded into (``GRADED_INTO``).
     """
     finest = max(lc.depth for lc in levels)
     grid = _level_grid(base, finest)
     required = {}
     for lc in levels:
         dx_, dy_ = unpack(lc.polys.d_cells)
-        required[finest - lc.depth] = np.concatenate(
+        nb = np.concatenate(
             [
                 np.column_stack([dx_ + ox, dy_ + oy])
                 for ox, oy in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
             ]
         )
+        if zones is not None:  # a neighbour meshed at another depth is a transition
+            nb = nb[zones.active(lc.depth, nb)]
+        required[finest - lc.depth] = nb
     leaves, unmet = quadtree.build_leveled(grid, required, settings.grading)
     timer.lap("quadtree", 0.5)
     for level, keys in sorted(unmet.items(), reverse=True):
-        if len(keys):  # a finer band's grading reached these cells: refine their band too
+        if len(keys):  # a finer depth's grading reached these cells: they refine too
             ux, uy = unpack(keys)
             at = grid.xy((ux + 0.5) * 2**level, (uy + 0.5) * 2**level)
             return [(GRADED_INTO, at)], finest - level
@@ -995,80 +1326,204 @@ def _finish(base, levels, region_of, settings, timer):
         sub_quads, sub_face, centre_keys, centre_xy = subdivide(
             polys, key_base, optimise=tilt, centre=lc.centres
         )
-        scale = np.int64(1) << np.int64(finest - lc.depth)
-
-        def on_finest(keys, scale=scale, offset=offset):
-            keys = np.asarray(keys, np.int64)
-            lattice = keys < NONGRID
-            kx, ky = unpack(keys)
-            return np.where(lattice, pack(kx * scale, ky * scale), keys + offset)
-
+        on_finest = _key_scaler(finest - lc.depth, offset)
         d_x, d_y = unpack(polys.d_cells)
+        scale = 1 << (finest - lc.depth)
         parts.append(
-            _Nodes(
-                node_keys=on_finest(polys.node_keys),
-                node_xy=polys.node_xy,
-                chord_mid_keys=on_finest(polys.chord_mid_keys),
-                chord_mid_plain=polys.chord_mid_plain,
-                quads=on_finest(sub_quads),
-                centre_keys=on_finest(centre_keys),
-                centre_xy=centre_xy,
-                regions=polys.face_region[sub_face],
-                cut=polys.face_cut[sub_face],
-                d_leaves=pack(d_x * scale, d_y * scale),
-            )
+            {
+                "node_keys": on_finest(polys.node_keys),
+                "node_xy": polys.node_xy,
+                "chord_mid_keys": on_finest(polys.chord_mid_keys),
+                "chord_mid_plain": polys.chord_mid_plain,
+                "quads": on_finest(sub_quads),
+                "centre_keys": on_finest(centre_keys),
+                "centre_xy": centre_xy,
+                "regions": polys.face_region[sub_face],
+                "cut": polys.face_cut[sub_face],
+                "templated": np.zeros(len(sub_quads), bool),
+                "d_leaves": pack(d_x * scale, d_y * scale),
+            }
         )
         offset += np.int64(key_base + polys.n_faces)
-    nodes = _Nodes(
-        **{f: np.concatenate([getattr(p, f) for p in parts]) for f in _Nodes.__dataclass_fields__}
-    )
+    for d in range(1, finest + 1 if zones is not None else 1):
+        offset = _join_depths(parts[d - 1], parts[d], levels[d - 1], finest, grid, offset)
+        if isinstance(offset, list):
+            return offset, d
+    nodes = {f: np.concatenate([p[f] for p in parts]) for f in parts[0]}
     timer.lap("subdivide", 0.7)
 
     def region_of_lattice(xy):
         return region_of(grid.origin + xy * grid.size)
 
     t_quads, t_regions, t_stats = template_quads(
-        leaves, grid.levels, nodes.d_leaves, region_of_lattice
+        leaves, grid.levels, nodes["d_leaves"], region_of_lattice
     )
     timer.lap("templates", 0.9)
 
-    mesh = _assemble(grid, nodes, nodes.quads, nodes.centre_keys, nodes.centre_xy, t_quads, tilt)
+    known = _Known(*(nodes[f] for f in _Known._fields))
+    mesh = _assemble(
+        grid, known, nodes["quads"], nodes["centre_keys"], nodes["centre_xy"], t_quads, tilt
+    )
     if isinstance(mesh, np.ndarray):
         return [(NOT_CONVEX, mesh)], None
     vertices, quads = mesh
+    if finest > 0 and zones is not None:
+        hanging = _hanging_nodes(vertices, quads, SAME_NODE * grid.size)
+        if len(hanging):
+            return [(NOT_CONFORMING, hanging)], None
+    subdivided = np.where(nodes["cut"], CUT, np.where(nodes["templated"], TEMPLATE, DEFORMED))
+    origin = np.concatenate([subdivided, np.full(len(t_quads), TEMPLATE)]).astype(np.int8)
+    if finest > 0 and zones is not None:
+        worse = _transition_angle_conflicts(base, zones, vertices, quads, origin, settings)
+        if worse is not None:
+            return [(TRANSITION_ANGLE, worse[1])], worse[0]
     timer.lap("assemble", 1.0)
     stats = dict(timer.stats)
     stats.update(t_stats)
     stats.update(
         {
-            "subdivided_cells": int(len(nodes.d_leaves)),
+            "subdivided_cells": int(len(nodes["d_leaves"])),
             "polygons": int(sum(lc.polys.n_faces for lc in levels)),
             "leaves": int(len(leaves)),
             "moved_corners": int(sum(len(lc.moved.keys) for lc in levels)),
         }
     )
-    regions = np.concatenate([nodes.regions, t_regions]).astype(np.int64)
-    origin = np.concatenate(
-        [np.where(nodes.cut, CUT, DEFORMED), np.full(len(t_quads), TEMPLATE)]
-    ).astype(np.int8)
+    regions = np.concatenate([nodes["regions"], t_regions]).astype(np.int64)
     coarsest = base.size / 2.0 ** min(lc.depth for lc in levels)
     return QuadMesh(vertices, quads, regions, boundary_edges_of(quads), coarsest, stats, origin)
 
 
-@dataclass(frozen=True)
-class _Nodes:
-    """What the assembly needs of the subdivided cells, on the finest lattice's keys."""
+def _transition_angle_conflicts(base, zones, vertices, quads, origin, settings):
+    """Where two depths meet (refine.py), the quads of the cells on either side of the border
+    must keep the angles the same quads have elsewhere (``tol.transition_bounds``); otherwise
+    ``(depth, centres (k, 2))``: the finer depth and the centres of the quads that do not, so
+    that the zone grows outwards there (to where the curves are calmer) or, past
+    ``ZONE_SHARE`` of its band, its whole band refines as without zones. None when all do."""
+    corners = vertices[quads]
+    centre = corners.mean(axis=1)
+    ang = corner_angles(corners)
+    lo_hi = tol.transition_bounds(settings.delta)
+    lo = np.array([lo_hi[o][0] for o in (CUT, DEFORMED, TEMPLATE)])[origin]
+    hi = np.array([lo_hi[o][1] for o in (CUT, DEFORMED, TEMPLATE)])[origin]
+    bad = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
+    if not bad.any():
+        return None
+    for e in range(1, zones.depths):
+        coarse = _level_grid(base, e - 1)
+        refined = zones.refined[e - 1]
+        rc = np.column_stack(unpack(refined))
+        outside = quadtree._dilate(rc, 1, coarse.n)
+        outside = outside[~np.isin(outside, refined)]
+        inside = quadtree._dilate(np.column_stack(unpack(outside)), 1, coarse.n)
+        ring = np.union1d(outside, inside[np.isin(inside, refined)])
+        cells = coarse.cell_of(centre[bad])
+        here = np.isin(pack(cells[:, 0], cells[:, 1]), ring)
+        if here.any():
+            return e, centre[bad][here]
+    return None
+
+
+class _Known(NamedTuple):
+    """The node positions the cuts computed and their chord midpoints, on the finest keys
+    (what ``_assemble`` reads of a ``Polygons``)."""
 
     node_keys: np.ndarray
     node_xy: np.ndarray
     chord_mid_keys: np.ndarray
     chord_mid_plain: np.ndarray
-    quads: np.ndarray
-    centre_keys: np.ndarray
-    centre_xy: np.ndarray
-    regions: np.ndarray
-    cut: np.ndarray
-    d_leaves: np.ndarray
+
+
+def _key_scaler(halvings: int, offset: np.int64):
+    """Keys of a depth ``halvings`` coarser than the finest, on the finest depth's keys."""
+    scale = np.int64(1) << np.int64(halvings)
+
+    def on_finest(keys):
+        keys = np.asarray(keys, np.int64)
+        kx, ky = unpack(keys)
+        return np.where(keys < NONGRID, pack(kx * scale, ky * scale), keys + offset)
+
+    return on_finest
+
+
+def _join_depths(coarse, fine, coarse_cut, finest, grid, offset):
+    """Make depth d − 1 (``coarse``) and depth d (``fine``) conform along their border, in
+    place (refine.py, rules 1 and 3): the nodes both cuts made there get one key, and the
+    coarse quads at the border sides' middles are templated. Returns the next free key offset,
+    or the conflicts where the two do not fit."""
+    eps = SAME_NODE * grid.size
+    fk, ck = matched_nodes(
+        fine["node_keys"], fine["node_xy"], coarse["node_keys"], coarse["node_xy"], eps
+    )
+    if len(fk):
+        order = np.argsort(fk)
+        fk, ck = fk[order], ck[order]
+
+        def joined(keys):
+            pos = np.minimum(np.searchsorted(fk, keys), len(fk) - 1)
+            return np.where(fk[pos] == keys, ck[pos], keys)
+
+        drop = np.isin(fine["node_keys"], fk)
+        fine["node_keys"] = fine["node_keys"][~drop]
+        fine["node_xy"] = fine["node_xy"][~drop]
+        fine["quads"] = joined(fine["quads"])
+    middles = _key_scaler(finest - coarse_cut.depth, 0)(coarse_cut.zone.transition_sides)
+    position = _positions_of(grid, coarse, fine)
+    which, new_quads, parent, new_keys, new_xy, missing = transition_quads(
+        coarse["quads"], middles, position, (fine["node_keys"], fine["node_xy"]), eps, offset
+    )
+    if len(missing):
+        return [(NOT_CONFORMING, missing)]
+    keep = np.ones(len(coarse["quads"]), bool)
+    keep[which] = False
+    src = np.concatenate([np.flatnonzero(keep), which[parent]])
+    coarse["quads"] = np.concatenate([coarse["quads"][keep], new_quads])
+    coarse["regions"] = coarse["regions"][src]
+    coarse["cut"] = coarse["cut"][src]
+    # Pieces of a template are template quads (their bound is a template's), unless they cut
+    # a quad of a cut cell.
+    coarse["templated"] = np.concatenate(
+        [coarse["templated"][keep], ~coarse["cut"][len(np.flatnonzero(keep)) :]]
+    )
+    coarse["centre_keys"] = np.concatenate([coarse["centre_keys"], new_keys])
+    coarse["centre_xy"] = np.concatenate([coarse["centre_xy"], new_xy])
+    return offset + np.int64(len(new_keys))
+
+
+def _positions_of(grid, *parts):
+    """``position(keys) -> (k, 2)`` over the nodes of ``parts`` (finest keys), lattice keys
+    elsewhere at their lattice position."""
+    k = np.concatenate([p[f] for p in parts for f in ("node_keys", "centre_keys")])
+    xy = np.concatenate([p[f] for p in parts for f in ("node_xy", "centre_xy")])
+    order = np.argsort(k, kind="stable")
+    k, xy = k[order], xy[order]
+
+    def position(keys):
+        out = np.empty((len(keys), 2))
+        lattice = keys < NONGRID
+        x2, y2 = unpack(keys[lattice])
+        out[lattice] = grid.origin + np.column_stack([x2, y2]) * (grid.size / 2.0)
+        pos = np.minimum(np.searchsorted(k, keys), len(k) - 1)
+        hit = k[pos] == keys
+        out[hit] = xy[pos[hit]]
+        assert (hit | lattice).all(), "a node has no position"
+        return out
+
+    return position
+
+
+def _hanging_nodes(vertices, quads, eps) -> np.ndarray:
+    """Positions of vertices that lie inside an edge used by one quad only (a T-junction)."""
+    edges = boundary_edges_of(quads)
+    if len(edges) == 0:
+        return np.zeros((0, 2))
+    lines = shapely.linestrings(np.stack([vertices[edges[:, 0]], vertices[edges[:, 1]]], axis=1))
+    on = np.unique(edges)
+    vi, ei = shapely.STRtree(lines).query(
+        shapely.points(vertices[on]), predicate="dwithin", distance=eps
+    )
+    v = on[vi]
+    inside = (v != edges[ei, 0]) & (v != edges[ei, 1])
+    return vertices[np.unique(v[inside])]
 
 
 def _assemble(grid, polys, sub_quads, centre_keys, centre_xy, t_quads, straighten=False):

@@ -256,6 +256,26 @@ def _normal(xy, pi, a, b, d):
     return move
 
 
+def corner_positions(grid, moved: Repelled):
+    """``at(corners (k, 2)) -> (k, 2)``: lattice corners where ``moved`` put them (the others
+    at their lattice position)."""
+    from .quadtree import pack
+
+    order = np.argsort(moved.keys)
+    keys, xy = moved.keys[order], moved.xy[order]
+
+    def at(c):
+        out = grid.xy(c[:, 0], c[:, 1])
+        if len(keys):
+            k = pack(c[:, 0], c[:, 1])
+            pos = np.minimum(np.searchsorted(keys, k), len(keys) - 1)
+            hit = keys[pos] == k
+            out[hit] = xy[pos[hit]]
+        return out
+
+    return at
+
+
 def clear_features(
     moved: Repelled,
     grid,
@@ -286,17 +306,7 @@ def clear_features(
     demoted = np.zeros(f, bool)
     if f == 0:
         return moved, demoted
-    order = np.argsort(moved.keys)
-    mkeys, mxy = moved.keys[order], moved.xy[order]
-
-    def corner_xy(c):
-        xy = grid.xy(c[:, 0], c[:, 1])
-        if len(mkeys):
-            k = pack(c[:, 0], c[:, 1])
-            pos = np.minimum(np.searchsorted(mkeys, k), len(mkeys) - 1)
-            hit = mkeys[pos] == k
-            xy[hit] = mxy[pos[hit]]
-        return xy
+    corner_xy = corner_positions(grid, moved)
 
     offsets = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
     base = grid.cell_of(features)

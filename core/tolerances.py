@@ -6,6 +6,8 @@ relative to the domain's extent. Topology never compares floats: it uses integer
 
 from __future__ import annotations
 
+import math
+
 #: Repelling distance as a fraction of the cell size: the paper's experimental choice δ = s/4.
 DELTA = 0.25
 
@@ -185,3 +187,19 @@ TILT_CELL_MIN = 45.0
 #: one grades into, and the coarser band is refined too. 4 keeps both reports rare (measured:
 #: never on the samples; the lake at 1/700 of its extent meshes 7.8 % fewer quads than with 8).
 BAND_GAP = 4.0
+
+#: A refinement zone (the cells around an unresolved place, docs/design.md section 6) that
+#: would cover more than this share of its band's cells at that size refines the whole band
+#: instead: a zone's borders cost subdivided rings and templated quads, which only pay off where
+#: the zone is a small part of the curves.
+ZONE_SHARE = 0.5
+
+
+def transition_bounds(delta: float) -> dict:
+    """The angles (degrees, per quad origin: cut, deformed, template) a quad beside a refinement
+    zone's border must keep, else the zone grows (pipeline): the bounds the same quads keep away
+    from borders with the paper variant (the only one zones serve). Cut quads: notes E,
+    [arctan(2δ/s), 180° − that]; deformed cells: the paper's moved-square bound (section 3.2);
+    template pieces: [45°, 135°]."""
+    cut = math.degrees(math.atan(2.0 * delta))
+    return {0: (cut, 180.0 - cut), 1: (48.67, 148.8), 2: (45.0, 135.0)}

@@ -3,18 +3,23 @@
 A circle with a circular hole that nearly touches it leaves a strip of the domain a few
 thousandths wide. At the requested size that strip runs through cells whose chords would be
 closer than ``MIN_CHORD_GAP`` × s, so the boundary cell size is halved until they are not — or,
-below ``min_size``, the error names the place. Refinement is local to the band of curves that
-needs it: a circle far from the strip keeps the requested size.
+below ``min_size``, the error names the place. Refinement is local: the paper variant refines a
+zone around the strip only (``refine.py``), and where zones do not pay off, the band of curves
+that needs it (``pipeline._mesh_by_bands``): a circle far from the strip keeps the requested size.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import core
+from core import pipeline
 from core import tolerances as tol
 from core.quality import corner_angles
 
@@ -38,6 +43,23 @@ def nearly_touching():
     return core.Domain(curves=_strip_curves()).validated()
 
 
+@pytest.fixture
+def bands_only(monkeypatch):
+    """Band refinement for every conflict (no zones): what the band tests are about."""
+    monkeypatch.setattr(pipeline, "ZONE_REASONS", ())
+
+
+def _assert_paper_bounds(mesh):
+    """Every quad within the bounds its kind keeps without refinement (ALGORITHM_NOTES.md E,
+    paper section 3.2): cut [26.57°, 153.43°], deformed [48.67°, 148.8°], template [45°, 135°];
+    the zones' transitions are held to them (``tol.transition_bounds``)."""
+    ang = corner_angles(mesh.corners())
+    for origin, (lo, hi) in tol.transition_bounds(tol.DELTA).items():
+        mine = ang[mesh.origin == origin]
+        if len(mine):
+            assert mine.min() >= lo - 1e-9 and mine.max() <= hi + 1e-9, (origin, mine.min())
+
+
 def _boundary_edge_lengths(mesh, on):
     """Lengths of the boundary edges whose middle satisfies ``on(xy (k, 2)) -> (k,) bool``."""
     e = mesh.boundary_edges
@@ -50,12 +72,35 @@ def test_a_thin_strip_is_refined_until_its_chords_keep_apart(nearly_touching, qu
     mesh = core.quad_mesh(nearly_touching, size=0.1, quality=quality)
     assert_valid_mesh(mesh, nearly_touching)
     assert mesh.stats["refinements"] >= 1
-    assert tol.MIN_CHORD_GAP * mesh.size <= GAP  # the strip is resolved at the size used
+    # the strip is resolved at the finest size
+    assert tol.MIN_CHORD_GAP * mesh.stats["size_finest"] <= GAP
     ang = corner_angles(mesh.corners())
     if quality == "tilt":  # the curves are smooth (R = 0.5 ≥ 2 s once refined)
         assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
+        assert mesh.stats["refinement"] == "bands"  # zone borders would not keep 45°-135°
     else:
-        assert ang.min() > 20.0
+        _assert_paper_bounds(mesh)
+        assert mesh.stats["refinement"] == "zones"
+
+
+def test_a_narrow_place_refines_only_a_zone_around_it(nearly_touching, monkeypatch):
+    """The strip's cells are refined, not its two loops: a fraction of the curves' length is
+    meshed finer, a fraction of band refinement's quads, and the loops away from the strip keep
+    the requested size; the borders between sizes conform (``assert_valid_mesh``: no hanging
+    node) and keep every bound the unrefined mesh keeps."""
+    zoned = core.quad_mesh(nearly_touching, size=0.1)
+    monkeypatch.setattr(pipeline, "ZONE_REASONS", ())
+    whole = core.quad_mesh(nearly_touching, size=0.1)
+    assert_valid_mesh(zoned, nearly_touching)
+    _assert_paper_bounds(zoned)
+    assert zoned.stats["refinement"] == "zones" and whole.stats["refinement"] == "bands"
+    assert zoned.stats["size_finest"] == whole.stats["size_finest"]
+    assert zoned.stats["refined_length"] < 0.25 * whole.stats["refined_length"]
+    assert zoned.n_quads < 0.4 * whole.n_quads
+    far = _boundary_edge_lengths(zoned, lambda xy: xy[:, 0] < 0.3)
+    assert np.median(far) > 0.04  # s = 0.1 gives boundary edges of about s/2
+    near = _boundary_edge_lengths(zoned, lambda xy: np.hypot(xy[:, 0] - 1.0, xy[:, 1]) < 0.05)
+    assert np.median(near) < zoned.stats["size_finest"]
 
 
 def test_below_min_size_the_error_names_the_strip(nearly_touching):
@@ -73,9 +118,10 @@ def test_refinement_stops_at_max_elements(nearly_touching):
 
 
 @pytest.mark.parametrize("quality", ["paper", "tilt"])
-def test_refinement_stays_with_the_curves_that_need_it(quality):
-    """A unit circle 3 units away from the strip keeps the requested size; the strip's curves
-    refine; the mesh costs fewer quads than refining everything to the strip's size."""
+def test_refinement_stays_with_the_curves_that_need_it(quality, bands_only):
+    """Band refinement: a unit circle 3 units away from the strip keeps the requested size;
+    the strip's curves refine; the mesh costs fewer quads than refining everything to the
+    strip's size."""
     domain = core.Domain(curves=[*_strip_curves(), _circle(5.0)]).validated()
     mesh = core.quad_mesh(domain, size=0.1, quality=quality)
     assert_valid_mesh(mesh, domain)
@@ -90,7 +136,9 @@ def test_refinement_stays_with_the_curves_that_need_it(quality):
 
 
 @pytest.mark.parametrize("quality", ["paper", "tilt"])
-def test_a_finer_band_grading_into_a_coarser_one_refines_it(quality, monkeypatch, caplog):
+def test_a_finer_band_grading_into_a_coarser_one_refines_it(
+    quality, monkeypatch, caplog, bands_only
+):
     """With bands allowed closer than their cells reach (BAND_GAP lowered to 2), the strip's
     refined cells and their wide grading rings reach the neighbouring circle's cells: the
     quadtree reports them, and that circle is refined as well instead of losing a leaf."""
@@ -104,7 +152,7 @@ def test_a_finer_band_grading_into_a_coarser_one_refines_it(quality, monkeypatch
 
 
 @pytest.mark.parametrize("quality", ["paper", "tilt"])
-def test_a_coarse_curve_in_finer_cells_refines_its_band(quality, monkeypatch, caplog):
+def test_a_coarse_curve_in_finer_cells_refines_its_band(quality, monkeypatch, caplog, bands_only):
     """With bands allowed far closer than a cell (BAND_GAP 0.5), a circle 0.1 from the strip's
     outline is a band of its own: the strip's refined cells then hold a piece of that circle,
     the cut reports it, and the circle is refined with the strip rather than meshed twice."""
@@ -115,3 +163,35 @@ def test_a_coarse_curve_in_finer_cells_refines_its_band(quality, monkeypatch, ca
     assert_valid_mesh(mesh, domain)
     assert "two cell sizes" in caplog.text
     assert mesh.size < 0.1
+
+
+@settings(
+    max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(
+    radius=st.floats(0.25, 0.6),
+    gap=st.floats(0.002, 0.012),
+    direction=st.floats(0.0, 2 * np.pi),
+    size=st.sampled_from([0.1, 0.07, 0.05]),
+)
+def test_random_narrow_places_refine_in_zones(radius, gap, direction, size):
+    """A hole of random radius within ``gap`` of its outline in a random direction: the zone
+    mesh keeps every invariant, costs fewer quads than band refinement, and its angles stay
+    within the paper's bounds or the band mesh's own range, whichever is wider (the unrefined
+    parts are the paper's mesh; the transitions are held to the bounds)."""
+    centre = (1.0 - radius - gap) * np.array([np.cos(direction), np.sin(direction)])
+    domain = core.Domain(
+        curves=[_circle(0.0), (centre + radius * np.column_stack([np.cos(T), np.sin(T)]))[::-1]]
+    ).validated()
+    zoned = core.quad_mesh(domain, size=size)
+    if zoned.stats["refinements"] == 0:
+        return  # the gap is resolved at this size
+    assert_valid_mesh(zoned, domain)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(pipeline, "ZONE_REASONS", ())
+        whole = core.quad_mesh(domain, size=size)
+    assert zoned.n_quads <= whole.n_quads
+    z, w = corner_angles(zoned.corners()), corner_angles(whole.corners())
+    bound = math.degrees(math.atan(2.0 * tol.DELTA))
+    assert z.min() >= min(w.min(), bound) - 1e-9
+    assert z.max() <= max(w.max(), 180.0 - bound) + 1e-9
