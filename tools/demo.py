@@ -181,8 +181,8 @@ def _strip_and_circle():
 
 
 def refinement_picture(path: Path) -> None:
-    """docs/images/refinement.png: local refinement (the far circle keeps the requested size)
-    above refining everywhere to the strip's size; quads shaded by their size."""
+    """docs/images/refinement.png: refinement zones around the strip (the default), whole-band
+    refinement (the strip's two loops), and the strip's size everywhere; quads shaded by size."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -190,14 +190,22 @@ def refinement_picture(path: Path) -> None:
     import numpy as np
     from matplotlib.collections import PolyCollection
 
+    from core import pipeline
+
     domain = _strip_and_circle()
-    local = core.quad_mesh(domain, size=0.1)
-    finest = local.stats["size_finest"]
+    zoned = core.quad_mesh(domain, size=0.1)
+    finest = zoned.stats["size_finest"]
+    zone_reasons, pipeline.ZONE_REASONS = pipeline.ZONE_REASONS, ()
+    try:
+        banded = core.quad_mesh(domain, size=0.1)
+    finally:
+        pipeline.ZONE_REASONS = zone_reasons
     everywhere = core.quad_mesh(domain, size=finest)
-    fig, axes = plt.subplots(2, 1, figsize=(11, 6.4))
+    fig, axes = plt.subplots(3, 1, figsize=(11, 9.6))
     for ax, mesh, label in (
-        (axes[0], local, f"size 0.1, refined to {finest:g} only along the strip"),
-        (axes[1], everywhere, f"size {finest:g} everywhere"),
+        (axes[0], zoned, f"size 0.1, refined to {finest:g} in a zone around the strip"),
+        (axes[1], banded, f"size 0.1, the strip's two loops refined to {finest:g}"),
+        (axes[2], everywhere, f"size {finest:g} everywhere"),
     ):
         c = mesh.corners()
         x, y = c[..., 0], c[..., 1]

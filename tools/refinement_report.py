@@ -1,0 +1,115 @@
+"""The numbers of ``docs/design.md`` section 6: ``python tools/refinement_report.py [--random N]``.
+
+Refinement zones (``core/refine.py``) against whole-band refinement, in the same process on the
+same domains (band refinement is what the pipeline does with zones switched off:
+``pipeline.ZONE_REASONS = ()``), quality="paper":
+
+1. A unit circle with a hole of radius 0.5 that comes within ``gap`` of it (the strip of
+   ``tests/core/test_refinement.py``) at three (gap, size) pairs: quads, finest size, the length
+   of curve meshed finer, the angle range, and the median time of three runs.
+2. ``N`` seeded random holes near their outline (the distribution of
+   ``test_random_narrow_places_refine_in_zones``): how many refine, how many by zones, the total
+   quads and time of each way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import core  # noqa: E402
+from core import pipeline  # noqa: E402
+from core.quality import corner_angles  # noqa: E402
+
+ZONES = pipeline.ZONE_REASONS
+
+
+def near_hole(radius: float, gap: float, direction: float = 0.0, n: int = 2000):
+    """The unit circle and a hole of ``radius`` within ``gap`` of it towards ``direction``."""
+    t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    ring = np.column_stack([np.cos(t), np.sin(t)])
+    centre = (1.0 - radius - gap) * np.array([np.cos(direction), np.sin(direction)])
+    return core.Domain(curves=[ring, (centre + radius * ring)[::-1]]).validated()
+
+
+def run(domain, size: float, zones: bool, repeat: int = 1):
+    """The mesh and the median time of ``repeat`` runs, with zones on or off."""
+    pipeline.ZONE_REASONS = ZONES if zones else ()
+    times = []
+    try:
+        for _ in range(repeat):
+            t = time.perf_counter()
+            mesh = core.quad_mesh(domain, size=size)
+            times.append(time.perf_counter() - t)
+    finally:
+        pipeline.ZONE_REASONS = ZONES
+    return mesh, statistics.median(times)
+
+
+def strips() -> None:
+    print("| gap | size | refinement | quads | finest size | refined length | θ range | time (s) |")
+    print("|---|---|---|---:|---:|---:|---|---:|")
+    for gap, size, n in ((0.005, 0.1, 400), (0.0005, 0.02, 2000), (0.0002, 0.01, 2000)):
+        domain = near_hole(0.5, gap, n=n)
+        rows = []
+        for zones in (True, False):
+            mesh, dt = run(domain, size, zones, repeat=3)
+            ang = corner_angles(mesh.corners())
+            rows.append((mesh, dt))
+            print(
+                f"| {gap:g} | {size:g} | {mesh.stats.get('refinement', '-')} | "
+                f"{mesh.n_quads:,} | {mesh.stats['size_finest']:g} | "
+                f"{mesh.stats['refined_length']:.2f} | {ang.min():.1f}°–{ang.max():.1f}° | "
+                f"{dt:.3f} |"
+            )
+        (zm, zt), (bm, bt) = rows
+        print(f"| | | zones / bands | {zm.n_quads / bm.n_quads:.2f} | | | | {zt / bt:.2f} |")
+
+
+def random_holes(n: int) -> None:
+    rng = np.random.default_rng(1)
+    refined = by_zones = 0
+    total = {True: [0, 0.0], False: [0, 0.0]}
+    for _ in range(n):
+        radius, gap = rng.uniform(0.25, 0.6), rng.uniform(0.002, 0.012)
+        direction, size = rng.uniform(0, 2 * np.pi), rng.choice([0.1, 0.07, 0.05])
+        domain = near_hole(radius, gap, direction, n=300)
+        meshes = {}
+        for zones in (True, False):
+            mesh, dt = run(domain, float(size), zones)
+            meshes[zones] = mesh
+            total[zones][0] += mesh.n_quads
+            total[zones][1] += dt
+        if meshes[True].stats["refinements"]:
+            refined += 1
+            by_zones += meshes[True].stats.get("refinement") == "zones"
+    print(f"\n{n} random holes near their outline: {refined} refine, {by_zones} of them by zones")
+    for zones in (True, False):
+        q, t = total[zones]
+        print(f"  {'zones first' if zones else 'bands only '}: {q:,} quads, {t:.2f} s in all")
+    print(
+        f"  ratio: {total[True][0] / total[False][0]:.2f} of the quads, "
+        f"{total[True][1] / total[False][1]:.2f} of the time"
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--random", type=int, default=40, help="random holes to mesh")
+    args = parser.parse_args()
+    logging.disable(logging.WARNING)
+    strips()
+    random_holes(args.random)
+
+
+if __name__ == "__main__":
+    main()
