@@ -16,11 +16,12 @@ from pathlib import Path
 import numpy as np
 
 #: Values of :attr:`QuadMesh.origin`.
-CUT, DEFORMED, TEMPLATE = 0, 1, 2
+CUT, DEFORMED, TEMPLATE, TRANSITION = 0, 1, 2, 3
 ORIGIN_NAMES = {
     CUT: "cut cell subdivision",
     DEFORMED: "deformed cell subdivision",
     TEMPLATE: "template",
+    TRANSITION: "template at a refinement zone's border",
 }
 
 
@@ -38,7 +39,9 @@ class QuadMesh:
         curves refined; ``stats["size_finest"]`` is the smallest, where refinement was local)
     stats : dict, per-stage timings (seconds) and counters
     origin : (F,) int8, the stage that made each quad: ``CUT`` (subdivided polygon of a cut
-        cell), ``DEFORMED`` (subdivided uncut cell with moved corners), ``TEMPLATE``
+        cell), ``DEFORMED`` (subdivided uncut cell with moved corners), ``TEMPLATE``, or
+        ``TRANSITION`` (a template piece of a subdivided quad where two cell sizes meet,
+        ``core/refine.py``)
     """
 
     vertices: np.ndarray

@@ -61,7 +61,7 @@ from .errors import (
     UnresolvedFeatureError,
 )
 from .geometry import components, cross2, segment_tree
-from .mesh import CUT, DEFORMED, TEMPLATE, QuadMesh, boundary_edges_of
+from .mesh import CUT, DEFORMED, TEMPLATE, TRANSITION, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
 from .quality import corner_angles
 from .refine import SAME_NODE, Zones, matched_nodes, transition_quads
@@ -74,7 +74,12 @@ from .repel import (
     tilt_moves,
 )
 from .repel import repel as repel_corners
-from .subdivide import polygon_worst_angles, polygons_bad_at_a_vertex, subdivide
+from .subdivide import (
+    polygon_centres,
+    polygon_worst_angles,
+    polygons_bad_at_a_vertex,
+    subdivide,
+)
 from .templates import template_quads
 
 log = logging.getLogger(__name__)
@@ -217,6 +222,11 @@ class _Job:
     max_elements: int
 
     @property
+    def memo(self) -> dict:
+        """Results that refinement rounds would otherwise recompute, by key."""
+        return self.__dict__.setdefault("_memo", {})
+
+    @property
     def bands(self) -> _Bands:
         if "_bands" not in self.__dict__:  # built on the first refinement only
             object.__setattr__(self, "_bands", _Bands.of(self.dom))
@@ -237,6 +247,7 @@ class _Job:
             self.region_of,
             self.settings,
             self.timer,
+            self.memo,
         )
 
 
@@ -263,7 +274,7 @@ def _mesh_by_zones(job: _Job, first, failed):
     levels = [first] if isinstance(first, _LevelCut) else []
     for _round in range(LOCAL_ROUNDS):
         zones = _refined_zones(job, zones, *failed)
-        zones = _widened_at_crowded_pins(job.base, zones, levels, job.tree)
+        zones = _widened_before_cutting(job, zones, levels)
 
         def plan(d, levels, zones=zones):
             coarser = levels[-1] if levels else None
@@ -442,7 +453,7 @@ def _refined_zones(job: _Job, zones, conflicts, at_depth):
     zone would cover more than ``ZONE_SHARE`` of its band's cells (its borders would cost more
     than it saves), where refining changes nothing, or past ``min_size`` or
     ``max_elements`` (band refinement then reports it)."""
-    base, curves, tree = job.base, job.curves, job.tree
+    base, curves = job.base, job.curves
     reason, where = conflicts[0][0], np.reshape(conflicts[0][1], (-1, 2))[0]
     at = np.concatenate([np.reshape(xy, (-1, 2)) for _, xy in conflicts])
     if at_depth is None:
@@ -457,7 +468,7 @@ def _refined_zones(job: _Job, zones, conflicts, at_depth):
         deeper = deeper.refine(at_depth - 1, cells[border] >> 1, WIDEN_RING)
     fix = at_depth - 1 if border.any() else at_depth
     fix_grid = _level_grid(base, fix)
-    band = _curve_cells(job.dom, job.bands, curves, tree, fix_grid, at)
+    band = _band_cells(job, fix_grid, at)
     refined = np.isin(pack(band[:, 0], band[:, 1]), deeper.refined_at(fix))
     if len(band) and refined.mean() > tol.ZONE_SHARE:
         raise _UseBands(f"a zone would cover most of its band at size {fix_grid.size:.6g}")
@@ -524,27 +535,42 @@ def _refined_bands(job: _Job, depth, conflicts, at_depth):
     return deeper
 
 
-def _curve_cells(dom, bands, curves, tree, grid, at=None) -> np.ndarray:
-    """``(k, 2)``: the cells of ``grid`` near the curves and points, or only near those of the
-    bands (items closer than ``BAND_GAP`` cells) that hold the points ``at``."""
-    items = np.ones(bands.n, bool)
-    if at is not None:
-        items = bands.band_of(items, at, tol.BAND_GAP * grid.size)
-    seg = items[: bands.n_chains][curves.chain]
-    points = np.reshape(dom.points, (-1, 2))[items[bands.n_chains :]]
-    starts = np.concatenate([curves.starts[seg], points])
-    ends = np.concatenate([curves.ends[seg], points])
-    return _near_cells(grid, starts, ends, tree, 0.45 * grid.size)
+def _band_cells(job: _Job, grid: Grid, at: np.ndarray) -> np.ndarray:
+    """``(k, 2)``: the cells of ``grid`` near the curves and points of the bands (items closer
+    than ``BAND_GAP`` cells) that hold the points ``at`` (remembered per band and size)."""
+    bands = job.bands
+    items = bands.band_of(np.ones(bands.n, bool), at, tol.BAND_GAP * grid.size)
+    key = ("band", grid.size, items.tobytes())
+    if key not in job.memo:
+        seg = items[: bands.n_chains][job.curves.chain]
+        points = np.reshape(job.dom.points, (-1, 2))[items[bands.n_chains :]]
+        starts = np.concatenate([job.curves.starts[seg], points])
+        ends = np.concatenate([job.curves.ends[seg], points])
+        job.memo[key] = _near_cells(grid, starts, ends, job.tree, 0.45 * grid.size)
+    return job.memo[key]
 
 
-def _widened_at_crowded_pins(base, zones, levels, tree, rounds: int = 8):
-    """``zones`` grown outwards wherever a border corner would lie too close to a curve
-    (``BORDER_CORNER``), predicted from the coarser depths' corners as this round cut them.
+def _blocks_around(cells: np.ndarray) -> np.ndarray:
+    """``(k * 25, 2)``: the 5 × 5 cells around each of ``cells (k, 2)``, cell by cell: the
+    block that a kept vertex or point splits (its moved cell may be a lattice cell's
+    neighbour)."""
+    offsets = np.stack(np.meshgrid(np.arange(-2, 3), np.arange(-2, 3), indexing="ij"), -1)
+    return (cells[:, None, :] + offsets.reshape(1, -1, 2)).reshape(-1, 2)
 
-    A border corner stays where the coarser cut put it (refine.py, rule 1), so a border that a
-    curve crosses near a coarse side's middle cannot be cut: without the prediction each such
-    place costs a round that recuts every depth (three rounds on the lake's shoreline, when
-    zones were tried for its bends)."""
+
+def _widened_before_cutting(job: _Job, zones, levels, rounds: int = 8):
+    """``zones`` grown where the next cut would fail at a border for reasons known before
+    cutting; each such place would otherwise cost a round that recuts every depth.
+
+    - A border corner stays where the coarser cut put it (refine.py, rule 1), so a border that a
+      curve crosses near a coarse side's middle cannot be cut (``BORDER_CORNER``): predicted
+      from the coarser depths' corners as this round cut them (three rounds on the lake's
+      shoreline, when zones were tried for its bends).
+    - A sharp corner or point splits the block of cells around it (Fig. 6), which must lie at
+      one depth (``FEATURE_AT_BORDER``): one round per halving on a dumbbell's neck, whose ends
+      are sharp corners."""
+    base, tree = job.base, job.tree
+    points = np.reshape(job.dom.points, (-1, 2))
     for _ in range(rounds):
         grown = zones
         for e in range(1, min(zones.depths, len(levels) + 1)):
@@ -557,7 +583,20 @@ def _widened_at_crowded_pins(base, zones, levels, tree, rounds: int = 8):
             crowded = curve_clearance(tree, xy) < tol.MIN_CORNER_CLEARANCE * fine.size
             if crowded.any():
                 grown = grown.refine(e - 1, fine.cell_of(xy[crowded]) >> 1)
-        if grown is zones:
+        for e in range(grown.depths):
+            grid = _level_grid(base, e)
+            kept = job.curves.xy[job.curves.features(job.settings.sharp_angle, grid.size)]
+            block = grid.cell_of(np.concatenate([kept, points]))
+            block = block[grown.active(e, block)]
+            split = ~grown.active(e, _blocks_around(block)).reshape(len(block), 25).all(axis=1)
+            if not split.any():
+                continue
+            coarser = grown.near_border(e, block[split])
+            if coarser.any():
+                grown = grown.refine(e - 1, block[split][coarser] >> 1, WIDEN_RING)
+            if (~coarser).any():
+                grown = grown.refine(e, block[split][~coarser])
+        if grown.same_as(zones):
             break
         zones = grown
     return zones
@@ -1028,6 +1067,20 @@ def _region_locator(dom: ValidDomain):
     return region_of
 
 
+def _near_cells_memo(memo, grid: Grid, on_seg, curves, tree, d_abs: float) -> np.ndarray:
+    """``_near_cells`` of the segments ``on_seg`` within δ, remembered in ``memo`` when they are
+    all of them (every refinement round cuts depth 0 again, with every curve)."""
+    key = ("near", grid.size, d_abs) if on_seg.all() else None
+    if memo is not None and key in memo:
+        return memo[key]
+    cells = _near_cells(
+        grid, curves.starts[on_seg], curves.ends[on_seg], tree, d_abs * (1.0 + 1e-6)
+    )
+    if memo is not None and key is not None:
+        memo[key] = cells
+    return cells
+
+
 def _near_cells(grid: Grid, starts, ends, tree, radius: float) -> np.ndarray:
     """``(k, 2)`` level-0 cells within ``radius`` (< s/2) of the segments."""
     s = grid.size
@@ -1081,7 +1134,7 @@ def _unique_cells(cells: np.ndarray) -> np.ndarray:
     return np.column_stack(unpack(np.unique(pack(cells[:, 0], cells[:, 1]))))
 
 
-def _cut_level(dom, base, d, scope, curves, tree, region_of, settings, timer):
+def _cut_level(dom, base, d, scope, curves, tree, region_of, settings, timer, memo=None):
     """Repel, cut (and tilt) depth ``d``'s part of the curves: a ``_LevelCut``, or the
     conflicts (a list of ``(reason, xy)``) where it is not resolved.
 
@@ -1103,7 +1156,7 @@ def _cut_level(dom, base, d, scope, curves, tree, region_of, settings, timer):
         tips = curves.xy[curves.tip & chains[curves.vchain]]
         preview_chains = chains  # a curve of another band fails the preview as the cut
         on_seg = chains[curves.chain]
-        cells = _near_cells(grid, starts[on_seg], ends[on_seg], tree, d_abs * (1.0 + 1e-6))
+        cells = _near_cells_memo(memo, grid, on_seg, curves, tree, d_abs)
     else:
         zones = scope.zones
         zone = zones.cut_zone(d)
@@ -1114,7 +1167,9 @@ def _cut_level(dom, base, d, scope, curves, tree, region_of, settings, timer):
             lo = base.origin + zc * (2.0 * s)
             boxes = shapely.box(lo[:, 0], lo[:, 1], lo[:, 0] + 2.0 * s, lo[:, 1] + 2.0 * s)
             near = np.unique(tree.query(boxes, predicate="dwithin", distance=s)[1])
-        cells = _near_cells(grid, starts[near], ends[near], tree, d_abs * (1.0 + 1e-6))
+        on_seg = np.zeros(len(starts), bool)
+        on_seg[near] = True
+        cells = _near_cells_memo(memo, grid, on_seg, curves, tree, d_abs)
         cells = cells[zone.allowed(cells)]
         feature[feature] = zone.allowed(grid.cell_of(curves.xy[feature]))
         points = points[zone.allowed(grid.cell_of(points))] if len(points) else points
@@ -1131,10 +1186,8 @@ def _cut_level(dom, base, d, scope, curves, tree, region_of, settings, timer):
     if len(around_of):
         block = grid.cell_of(around_of)
         if zone is not None:
-            at_border = np.zeros(len(block), bool)
-            for ox in range(-2, 3):  # its moved cell may be a lattice cell's neighbour
-                for oy in range(-2, 3):
-                    at_border |= ~zone.allowed(block + (ox, oy))
+            inside = zone.allowed(_blocks_around(block)).reshape(len(block), 25)
+            at_border = ~inside.all(axis=1)
             if at_border.any():
                 return [(FEATURE_AT_BORDER, around_of[at_border])]
         around = quadtree._dilate(block, 2, grid.n)
@@ -1323,8 +1376,15 @@ def _finish(base, levels, region_of, settings, timer, zones=None):
         polys = lc.polys
         extra = polys.node_keys[polys.node_keys >= NONGRID]
         key_base = int(extra.max() - NONGRID) + 1 if len(extra) else 0
+        centres = lc.centres
+        if centres is None and zones is not None and len(lc.zone.transition_sides):
+            # The quads at a border side's middle are templated (refine.py, rule 3): their
+            # polygon's centre is placed for their angles, as the tilt variant places all.
+            at_border = np.isin(polys.mid, lc.zone.transition_sides)
+            only = np.bincount(polys.face[at_border], minlength=polys.n_faces) > 0
+            centres = polygon_centres(polys, True, only) if only.any() else None
         sub_quads, sub_face, centre_keys, centre_xy = subdivide(
-            polys, key_base, optimise=tilt, centre=lc.centres
+            polys, key_base, optimise=tilt, centre=centres
         )
         on_finest = _key_scaler(finest - lc.depth, offset)
         d_x, d_y = unpack(polys.d_cells)
@@ -1371,7 +1431,7 @@ def _finish(base, levels, region_of, settings, timer, zones=None):
         hanging = _hanging_nodes(vertices, quads, SAME_NODE * grid.size)
         if len(hanging):
             return [(NOT_CONFORMING, hanging)], None
-    subdivided = np.where(nodes["cut"], CUT, np.where(nodes["templated"], TEMPLATE, DEFORMED))
+    subdivided = np.where(nodes["templated"], TRANSITION, np.where(nodes["cut"], CUT, DEFORMED))
     origin = np.concatenate([subdivided, np.full(len(t_quads), TEMPLATE)]).astype(np.int8)
     if finest > 0 and zones is not None:
         worse = _transition_angle_conflicts(base, zones, vertices, quads, origin, settings)
@@ -1403,8 +1463,9 @@ def _transition_angle_conflicts(base, zones, vertices, quads, origin, settings):
     centre = corners.mean(axis=1)
     ang = corner_angles(corners)
     lo_hi = tol.transition_bounds(settings.delta)
-    lo = np.array([lo_hi[o][0] for o in (CUT, DEFORMED, TEMPLATE)])[origin]
-    hi = np.array([lo_hi[o][1] for o in (CUT, DEFORMED, TEMPLATE)])[origin]
+    kinds = (CUT, DEFORMED, TEMPLATE, TRANSITION)
+    lo = np.array([lo_hi[o][0] for o in kinds])[origin]
+    hi = np.array([lo_hi[o][1] for o in kinds])[origin]
     bad = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
     if not bad.any():
         return None
@@ -1479,11 +1540,7 @@ def _join_depths(coarse, fine, coarse_cut, finest, grid, offset):
     coarse["quads"] = np.concatenate([coarse["quads"][keep], new_quads])
     coarse["regions"] = coarse["regions"][src]
     coarse["cut"] = coarse["cut"][src]
-    # Pieces of a template are template quads (their bound is a template's), unless they cut
-    # a quad of a cut cell.
-    coarse["templated"] = np.concatenate(
-        [coarse["templated"][keep], ~coarse["cut"][len(np.flatnonzero(keep)) :]]
-    )
+    coarse["templated"] = np.concatenate([coarse["templated"][keep], np.ones(len(new_quads), bool)])
     coarse["centre_keys"] = np.concatenate([coarse["centre_keys"], new_keys])
     coarse["centre_xy"] = np.concatenate([coarse["centre_xy"], new_xy])
     return offset + np.int64(len(new_keys))

@@ -75,13 +75,14 @@ def _quad_nodes(poly: Polygons):
     return v, m0[poly.nxt], m0, average
 
 
-def polygon_centres(poly: Polygons, optimise: bool) -> np.ndarray:
+def polygon_centres(poly: Polygons, optimise: bool, only: np.ndarray | None = None) -> np.ndarray:
     """``(n_faces, 2)``: the vertex averages (the paper's centres), or with ``optimise`` the
-    best centres near them (``_best_centres``)."""
+    best centres near them (``_best_centres``), for the faces ``only`` (``(n_faces,) bool``)
+    when given."""
     v, m1, m0, average = _quad_nodes(poly)
     if not optimise:
         return average
-    return _best_centres(average, poly.face, poly.n_faces, v, m1, m0)
+    return _best_centres(average, poly.face, poly.n_faces, v, m1, m0, only=only)
 
 
 def polygon_worst_angles(poly: Polygons) -> tuple[np.ndarray, np.ndarray]:
@@ -171,7 +172,7 @@ def _unit(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return d / np.maximum(length, 1e-300)[:, None], length
 
 
-def _best_centres(base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2))):
+def _best_centres(base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2)), only=None):
     """Per polygon, the centre near ``base`` that maximises its quads' worst angle score.
 
     Only polygons with a quad outside [45°, 135°] at the vertex average are moved (the others
@@ -184,6 +185,8 @@ def _best_centres(base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2)))
     score = _CentreScore(face, v, m1, m0)
     worst, ratio = score(base[score.faces])
     todo = worst > math.cos(math.radians(45.0)) + 1e-12
+    if only is not None:
+        todo &= only[score.faces]
     out = base.copy()
     if not todo.any():
         return out

@@ -196,10 +196,14 @@ ZONE_SHARE = 0.5
 
 
 def transition_bounds(delta: float) -> dict:
-    """The angles (degrees, per quad origin: cut, deformed, template) a quad beside a refinement
-    zone's border must keep, else the zone grows (pipeline): the bounds the same quads keep away
-    from borders with the paper variant (the only one zones serve). Cut quads: notes E,
-    [arctan(2δ/s), 180° − that]; deformed cells: the paper's moved-square bound (section 3.2);
-    template pieces: [45°, 135°]."""
+    """The angles (degrees, per quad origin: cut, deformed, template, transition) a quad beside
+    a refinement zone's border must keep, else the zone grows (pipeline). The first three are
+    the bounds the same quads keep away from borders with the paper variant (the only one zones
+    serve): cut quads notes E's [arctan(2δ/s), 180° − that], deformed cells the paper's
+    moved-square bound (section 3.2), template leaves [45°, 135°]. The template pieces of the
+    coarse quads at a border (``core/refine.py``, rule 3) keep the cut quads' bound, the
+    paper variant's range on smooth curves: a template drawn for a square gives 45° on an
+    exact one, and its pieces on a deformed square reach 40° (a dumbbell's neck), on a cut
+    quad below 30°."""
     cut = math.degrees(math.atan(2.0 * delta))
-    return {0: (cut, 180.0 - cut), 1: (48.67, 148.8), 2: (45.0, 135.0)}
+    return {0: (cut, 180.0 - cut), 1: (48.67, 148.8), 2: (45.0, 135.0), 3: (cut, 180.0 - cut)}

@@ -74,6 +74,7 @@ def main() -> None:
     features_picture(OUT / "features.png")
     angles_picture(OUT / "angles.png")
     refinement_picture(OUT / "refinement.png")
+    zone_border_picture(OUT / "zone-border.png")
     print(f"\npictures and meshes in {OUT.relative_to(ROOT)}/")
 
 
@@ -215,6 +216,41 @@ def refinement_picture(path: Path) -> None:
         ax.add_collection(PolyCollection(c, facecolors=colours, edgecolors="k", linewidths=0.12))
         _frame(ax, f"{label}: {mesh.n_quads:,} quads")
     _save(fig, path, 0.8, 110)
+
+
+def zone_border_picture(path: Path) -> None:
+    """docs/images/zone-border.png: where the strip's zone ends, quads coloured by the stage that
+    made them, the template pieces at the border in orange; beside it, every angle's histogram."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.collections import PolyCollection
+
+    from core.mesh import CUT, DEFORMED, TEMPLATE, TRANSITION
+
+    mesh = core.quad_mesh(_strip_and_circle(), size=0.1)
+    c = mesh.corners()
+    centre = c.mean(axis=1)
+    x0, y0, r = 0.9, 0.2, 0.17
+    near = (np.abs(centre[:, 0] - x0) < r) & (np.abs(centre[:, 1] - y0) < r)
+    colour = {CUT: "#9ecae1", DEFORMED: "#c7e9c0", TEMPLATE: "#f0f0f0", TRANSITION: "#fdae6b"}
+    fig, (ax, hist) = plt.subplots(1, 2, figsize=(11, 5.2), gridspec_kw={"width_ratios": [3, 2]})
+    faces = [colour[int(o)] for o in mesh.origin[near]]
+    ax.add_collection(PolyCollection(c[near], facecolors=faces, edgecolors="k", linewidths=0.3))
+    ax.set_xlim(x0 - r, x0 + r)
+    ax.set_ylim(y0 - r, y0 + r)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    ax.set_title("a zone's border in the strip: its template pieces in orange")
+    ang = corner_angles(c)
+    hist.hist(ang.ravel(), bins=np.arange(0, 181, 2.5), color="#6baed6")
+    hist.hist(ang[mesh.origin == TRANSITION].ravel(), bins=np.arange(0, 181, 2.5), color="#e6550d")
+    hist.set_yscale("log")
+    hist.set_xlabel("quad angle (°); orange: the border pieces'")
+    hist.set_title(f"{mesh.n_quads:,} quads: {ang.min():.1f}°–{ang.max():.1f}°")
+    _save(fig, path, 0.6, 110)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,9 @@ same domains (band refinement is what the pipeline does with zones switched off:
 1. A unit circle with a hole of radius 0.5 that comes within ``gap`` of it (the strip of
    ``tests/core/test_refinement.py``) at three (gap, size) pairs: quads, finest size, the length
    of curve meshed finer, the angle range, and the median time of three runs.
-2. ``N`` seeded random holes near their outline (the distribution of
+2. A dumbbell: two disks of radius 0.8 joined by a neck 0.4 long and ``width`` wide (one loop,
+   so bands refine all of it), at size 0.1.
+3. ``N`` seeded random holes near their outline (the distribution of
    ``test_random_narrow_places_refine_in_zones``): how many refine, how many by zones, the total
    quads and time of each way.
 """
@@ -22,6 +24,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import shapely
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -55,24 +58,51 @@ def run(domain, size: float, zones: bool, repeat: int = 1):
     return mesh, statistics.median(times)
 
 
+COLUMNS = "refinement | quads | finest size | refined length | θ range | time (s) |"
+
+
+def compare(lead: list[str], domain, size: float) -> None:
+    """Table rows for ``domain`` at ``size``, zones then bands, then their ratios; ``lead`` are
+    the row's first cells."""
+    rows = []
+    for zones in (True, False):
+        mesh, dt = run(domain, size, zones, repeat=3)
+        ang = corner_angles(mesh.corners())
+        rows.append((mesh, dt))
+        print(
+            "| " + " | ".join(lead) + f" | {mesh.stats.get('refinement', '-')} | "
+            f"{mesh.n_quads:,} | {mesh.stats['size_finest']:g} | "
+            f"{mesh.stats['refined_length']:.2f} | {ang.min():.1f}°–{ang.max():.1f}° | {dt:.3f} |"
+        )
+    (zm, zt), (bm, bt) = rows
+    blank = "| " * len(lead)
+    print(f"{blank}| zones / bands | {zm.n_quads / bm.n_quads:.2f} | | | | {zt / bt:.2f} |")
+
+
 def strips() -> None:
-    print("| gap | size | refinement | quads | finest size | refined length | θ range | time (s) |")
+    print(f"| gap | size | {COLUMNS}")
     print("|---|---|---|---:|---:|---:|---|---:|")
     for gap, size, n in ((0.005, 0.1, 400), (0.0005, 0.02, 2000), (0.0002, 0.01, 2000)):
-        domain = near_hole(0.5, gap, n=n)
-        rows = []
-        for zones in (True, False):
-            mesh, dt = run(domain, size, zones, repeat=3)
-            ang = corner_angles(mesh.corners())
-            rows.append((mesh, dt))
-            print(
-                f"| {gap:g} | {size:g} | {mesh.stats.get('refinement', '-')} | "
-                f"{mesh.n_quads:,} | {mesh.stats['size_finest']:g} | "
-                f"{mesh.stats['refined_length']:.2f} | {ang.min():.1f}°–{ang.max():.1f}° | "
-                f"{dt:.3f} |"
-            )
-        (zm, zt), (bm, bt) = rows
-        print(f"| | | zones / bands | {zm.n_quads / bm.n_quads:.2f} | | | | {zt / bt:.2f} |")
+        compare([f"{gap:g}", f"{size:g}"], near_hole(0.5, gap, n=n), size)
+
+
+def dumbbell(width: float):
+    """Two disks joined by a neck ``width`` wide, as one loop."""
+    shape = shapely.union_all(
+        [
+            shapely.Point(-1, 0).buffer(0.8, 64),
+            shapely.Point(1, 0).buffer(0.8, 64),
+            shapely.box(-1, -width / 2, 1, width / 2),
+        ]
+    )
+    return core.Domain(curves=[np.asarray(shape.exterior.coords)[:-1]]).validated()
+
+
+def dumbbells() -> None:
+    print(f"\n| neck width | {COLUMNS}")
+    print("|---|---|---:|---:|---:|---|---:|")
+    for width in (0.01, 0.004):
+        compare([f"{width:g}"], dumbbell(width), 0.1)
 
 
 def random_holes(n: int) -> None:
@@ -108,6 +138,7 @@ def main() -> None:
     args = parser.parse_args()
     logging.disable(logging.WARNING)
     strips()
+    dumbbells()
     random_holes(args.random)
 
 
