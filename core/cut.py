@@ -486,9 +486,11 @@ def cut(
     if zone is not None and len(zone.transition_sides):
         t_sorted = ct[o]
         first_i, last_i = np.flatnonzero(first_on_side), np.flatnonzero(last_on_side)
+        # Each side edge's parameter range along its side, in e_tail's order of blocks.
         e_t0 = np.concatenate([np.zeros(n_whole + len(first_i)), t_sorted[inner], t_sorted[last_i]])
-        e_t1 = np.concatenate([t_sorted[first_i], t_sorted[inner + 1], np.ones(len(last_i))])
-        e_t1 = np.concatenate([np.ones(n_whole), e_t1])
+        e_t1 = np.concatenate(
+            [np.ones(n_whole), t_sorted[first_i], t_sorted[inner + 1], np.ones(len(last_i))]
+        )
         at_middle = np.isin(side_key[e_side], zone.transition_sides) & (e_t0 < 0.5) & (e_t1 > 0.5)
         at_middle[:n_whole] = False  # a whole side's midpoint is its middle already
         mid_key_side[at_middle] = side_key[e_side[at_middle]]

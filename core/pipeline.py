@@ -35,7 +35,9 @@ import logging
 import math
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import cached_property, partial
 from typing import NamedTuple
 
 import numpy as np
@@ -64,7 +66,7 @@ from .geometry import components, cross2, segment_tree
 from .mesh import CUT, DEFORMED, TEMPLATE, TRANSITION, QuadMesh, boundary_edges_of
 from .quadtree import Grid, pack, unpack
 from .quality import corner_angles
-from .refine import SAME_NODE, Zones, matched_nodes, transition_quads
+from .refine import SAME_NODE, Zones, cells_around, matched_nodes, transition_quads
 from .repel import (
     clear_features,
     corner_positions,
@@ -221,16 +223,15 @@ class _Job:
     min_size: float
     max_elements: int
 
-    @property
+    @cached_property
     def memo(self) -> dict:
         """Results that refinement rounds would otherwise recompute, by key."""
-        return self.__dict__.setdefault("_memo", {})
+        return {}
 
-    @property
+    @cached_property
     def bands(self) -> _Bands:
-        if "_bands" not in self.__dict__:  # built on the first refinement only
-            object.__setattr__(self, "_bands", _Bands.of(self.dom))
-        return self.__dict__["_bands"]
+        """The curves grouped for band refinement (built on the first refinement only)."""
+        return _Bands.of(self.dom)
 
     def everything(self) -> _ZoneScope:
         """The scope of the unrefined cut: every curve at depth 0."""
@@ -256,6 +257,18 @@ class _Job:
 #: by nature. A curve that bends too tightly for the size usually does so along much of its
 #: length (the lake's shore), where whole bands are cheaper (docs/design.md section 6).
 ZONE_REASONS = (CLOSE_CURVES, LOOP_IN_CELL)
+
+
+@contextmanager
+def without_zones():
+    """While inside, every conflict refines whole bands (``ZONE_REASONS`` empty): what zones are
+    measured against (``tools/refinement_report.py``, the README's refinement picture)."""
+    global ZONE_REASONS
+    reasons, ZONE_REASONS = ZONE_REASONS, ()
+    try:
+        yield
+    finally:
+        ZONE_REASONS = reasons
 
 
 def _mesh_by_zones(job: _Job, first, failed):
@@ -463,9 +476,7 @@ def _refined_zones(job: _Job, zones, conflicts, at_depth):
         at = at[depth_of == at_depth]
     cells = _level_grid(base, at_depth).cell_of(at)
     border = zones.near_border(at_depth, cells)
-    deeper = zones.refine(at_depth, cells[~border]) if (~border).any() else zones
-    if border.any():
-        deeper = deeper.refine(at_depth - 1, cells[border] >> 1, WIDEN_RING)
+    deeper = _grown_at(zones, at_depth, cells)
     fix = at_depth - 1 if border.any() else at_depth
     fix_grid = _level_grid(base, fix)
     band = _band_cells(job, fix_grid, at)
@@ -550,12 +561,23 @@ def _band_cells(job: _Job, grid: Grid, at: np.ndarray) -> np.ndarray:
     return job.memo[key]
 
 
-def _blocks_around(cells: np.ndarray) -> np.ndarray:
-    """``(k * 25, 2)``: the 5 × 5 cells around each of ``cells (k, 2)``, cell by cell: the
-    block that a kept vertex or point splits (its moved cell may be a lattice cell's
-    neighbour)."""
-    offsets = np.stack(np.meshgrid(np.arange(-2, 3), np.arange(-2, 3), indexing="ij"), -1)
-    return (cells[:, None, :] + offsets.reshape(1, -1, 2)).reshape(-1, 2)
+def _straddles_border(allowed, block: np.ndarray) -> np.ndarray:
+    """``(k,) bool``: the kept vertices or points in the cells ``block (k, 2)`` whose block of
+    5 × 5 cells (the cells a Fig. 6 split reaches: its moved cell may be a lattice cell's
+    neighbour) has a cell that ``allowed(cells)`` refuses: the block would straddle a border."""
+    inside = allowed(cells_around(block, 2)).reshape(len(block), 25)
+    return ~inside.all(axis=1)
+
+
+def _grown_at(zones: Zones, d: int, cells: np.ndarray) -> Zones:
+    """``zones`` refined at the depth-``d`` ``cells``: one halving deeper there, or, within
+    ``ZONE_RING`` of a coarser depth (a border that does not work out), ``WIDEN_RING`` coarse
+    cells outwards."""
+    border = zones.near_border(d, cells)
+    grown = zones.refine(d, cells[~border]) if (~border).any() else zones
+    if border.any():
+        grown = grown.refine(d - 1, cells[border] >> 1, WIDEN_RING)
+    return grown
 
 
 def _widened_before_cutting(job: _Job, zones, levels, rounds: int = 8):
@@ -574,11 +596,9 @@ def _widened_before_cutting(job: _Job, zones, levels, rounds: int = 8):
     for _ in range(rounds):
         grown = zones
         for e in range(1, min(zones.depths, len(levels) + 1)):
-            corner, a, b = grown.border_corners(e)
-            if len(corner) == 0:
+            _, xy = _border_pins(_ZoneScope(grown, levels[e - 1]), e)
+            if len(xy) == 0:
                 continue
-            at = corner_positions(levels[e - 1].grid, levels[e - 1].moved)
-            xy = (at(a) + at(b)) / 2.0
             fine = _level_grid(base, e)
             crowded = curve_clearance(tree, xy) < tol.MIN_CORNER_CLEARANCE * fine.size
             if crowded.any():
@@ -588,14 +608,9 @@ def _widened_before_cutting(job: _Job, zones, levels, rounds: int = 8):
             kept = job.curves.xy[job.curves.features(job.settings.sharp_angle, grid.size)]
             block = grid.cell_of(np.concatenate([kept, points]))
             block = block[grown.active(e, block)]
-            split = ~grown.active(e, _blocks_around(block)).reshape(len(block), 25).all(axis=1)
-            if not split.any():
-                continue
-            coarser = grown.near_border(e, block[split])
-            if coarser.any():
-                grown = grown.refine(e - 1, block[split][coarser] >> 1, WIDEN_RING)
-            if (~coarser).any():
-                grown = grown.refine(e, block[split][~coarser])
+            split = _straddles_border(partial(grown.active, e), block)
+            if split.any():
+                grown = _grown_at(grown, e, block[split])
         if grown.same_as(zones):
             break
         zones = grown
@@ -1186,8 +1201,7 @@ def _cut_level(dom, base, d, scope, curves, tree, region_of, settings, timer, me
     if len(around_of):
         block = grid.cell_of(around_of)
         if zone is not None:
-            inside = zone.allowed(_blocks_around(block)).reshape(len(block), 25)
-            at_border = ~inside.all(axis=1)
+            at_border = _straddles_border(zone.allowed, block)
             if at_border.any():
                 return [(FEATURE_AT_BORDER, around_of[at_border])]
         around = quadtree._dilate(block, 2, grid.n)
@@ -1405,10 +1419,11 @@ def _finish(base, levels, region_of, settings, timer, zones=None):
             }
         )
         offset += np.int64(key_base + polys.n_faces)
-    for d in range(1, finest + 1 if zones is not None else 1):
-        offset = _join_depths(parts[d - 1], parts[d], levels[d - 1], finest, grid, offset)
-        if isinstance(offset, list):
-            return offset, d
+    if zones is not None:  # bands never touch: nothing to join
+        for d in range(1, finest + 1):
+            offset = _join_depths(parts[d - 1], parts[d], levels[d - 1], finest, grid, offset)
+            if isinstance(offset, list):
+                return offset, d
     nodes = {f: np.concatenate([p[f] for p in parts]) for f in parts[0]}
     timer.lap("subdivide", 0.7)
 
@@ -1427,13 +1442,13 @@ def _finish(base, levels, region_of, settings, timer, zones=None):
     if isinstance(mesh, np.ndarray):
         return [(NOT_CONVEX, mesh)], None
     vertices, quads = mesh
-    if finest > 0 and zones is not None:
-        hanging = _hanging_nodes(vertices, quads, SAME_NODE * grid.size)
-        if len(hanging):
-            return [(NOT_CONFORMING, hanging)], None
+    edges = boundary_edges_of(quads)
     subdivided = np.where(nodes["templated"], TRANSITION, np.where(nodes["cut"], CUT, DEFORMED))
     origin = np.concatenate([subdivided, np.full(len(t_quads), TEMPLATE)]).astype(np.int8)
     if finest > 0 and zones is not None:
+        hanging = _hanging_nodes(vertices, edges, SAME_NODE * grid.size)
+        if len(hanging):
+            return [(NOT_CONFORMING, hanging)], None
         worse = _transition_angle_conflicts(base, zones, vertices, quads, origin, settings)
         if worse is not None:
             return [(TRANSITION_ANGLE, worse[1])], worse[0]
@@ -1450,7 +1465,7 @@ def _finish(base, levels, region_of, settings, timer, zones=None):
     )
     regions = np.concatenate([nodes["regions"], t_regions]).astype(np.int64)
     coarsest = base.size / 2.0 ** min(lc.depth for lc in levels)
-    return QuadMesh(vertices, quads, regions, boundary_edges_of(quads), coarsest, stats, origin)
+    return QuadMesh(vertices, quads, regions, edges, coarsest, stats, origin)
 
 
 def _transition_angle_conflicts(base, zones, vertices, quads, origin, settings):
@@ -1462,10 +1477,8 @@ def _transition_angle_conflicts(base, zones, vertices, quads, origin, settings):
     corners = vertices[quads]
     centre = corners.mean(axis=1)
     ang = corner_angles(corners)
-    lo_hi = tol.transition_bounds(settings.delta)
-    kinds = (CUT, DEFORMED, TEMPLATE, TRANSITION)
-    lo = np.array([lo_hi[o][0] for o in kinds])[origin]
-    hi = np.array([lo_hi[o][1] for o in kinds])[origin]
+    bounds = tol.transition_bounds(settings.delta)
+    lo, hi = np.array([bounds[o] for o in (CUT, DEFORMED, TEMPLATE, TRANSITION)])[origin].T
     bad = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
     if not bad.any():
         return None
@@ -1568,9 +1581,9 @@ def _positions_of(grid, *parts):
     return position
 
 
-def _hanging_nodes(vertices, quads, eps) -> np.ndarray:
-    """Positions of vertices that lie inside an edge used by one quad only (a T-junction)."""
-    edges = boundary_edges_of(quads)
+def _hanging_nodes(vertices, edges, eps) -> np.ndarray:
+    """Positions of vertices that lie inside one of the ``edges`` used by one quad only (a
+    T-junction)."""
     if len(edges) == 0:
         return np.zeros((0, 2))
     lines = shapely.linestrings(np.stack([vertices[edges[:, 0]], vertices[edges[:, 1]]], axis=1))

@@ -64,6 +64,15 @@ def _cells(keys: np.ndarray) -> np.ndarray:
     return np.column_stack(unpack(keys))
 
 
+def cells_around(cells: np.ndarray, ring: int) -> np.ndarray:
+    """``(k * (2 ring + 1)², 2)``: the cells within ``ring`` (Chebyshev) of each of
+    ``cells (k, 2)``, cell by cell (unclipped, with repeats; reshape to
+    ``(k, (2 ring + 1)², 2)``)."""
+    span = np.arange(-ring, ring + 1)
+    offsets = np.stack(np.meshgrid(span, span, indexing="ij"), -1).reshape(1, -1, 2)
+    return (np.asarray(cells, np.int64).reshape(-1, 1, 2) + offsets).reshape(-1, 2)
+
+
 def _dilated(keys: np.ndarray, ring: int) -> np.ndarray:
     """Keys of every cell within ``ring`` (Chebyshev) of the cells ``keys``."""
     if len(keys) == 0:
@@ -216,11 +225,9 @@ class Zones:
         cells = np.asarray(cells, np.int64).reshape(-1, 2)
         if d == 0:
             return np.zeros(len(cells), bool)
-        out = np.zeros(len(cells), bool)
-        for ox in range(-ZONE_RING, ZONE_RING + 1):
-            for oy in range(-ZONE_RING, ZONE_RING + 1):
-                out |= ~self.in_region(d, cells + (ox, oy))
-        return out
+        around = cells_around(cells, ZONE_RING)
+        inside = self.in_region(d, around).reshape(len(cells), (2 * ZONE_RING + 1) ** 2)
+        return ~inside.all(axis=1)
 
 
 def matched_nodes(fine_keys, fine_xy, coarse_keys, coarse_xy, eps):

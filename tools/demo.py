@@ -196,11 +196,8 @@ def refinement_picture(path: Path) -> None:
     domain = _strip_and_circle()
     zoned = core.quad_mesh(domain, size=0.1)
     finest = zoned.stats["size_finest"]
-    zone_reasons, pipeline.ZONE_REASONS = pipeline.ZONE_REASONS, ()
-    try:
+    with pipeline.without_zones():
         banded = core.quad_mesh(domain, size=0.1)
-    finally:
-        pipeline.ZONE_REASONS = zone_reasons
     everywhere = core.quad_mesh(domain, size=finest)
     fig, axes = plt.subplots(3, 1, figsize=(11, 9.6))
     for ax, mesh, label in (
