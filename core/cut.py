@@ -43,11 +43,8 @@ import shapely
 
 from . import tolerances as tol
 from .geometry import closest_on_segments, cross2
-from .quadtree import Grid, pack, unpack
-
-#: Keys at or above this are nodes that are not on the doubled lattice (crossings, sharp
-#: vertices, midpoints of partial sides and chords, polygon centres).
-NONGRID = np.int64(1) << 62
+from .keys import NONGRID, grid_key, pack, unpack
+from .quadtree import Grid
 
 #: Region label of a half-edge that does not know the region on its left (a cell side).
 UNKNOWN = -2
@@ -62,11 +59,6 @@ EXCURSION = "a curve dips in and out of a cell through one side"
 NUMERIC = "the curve crossings are numerically ambiguous"
 OTHER_BAND = "curves meshed at two cell sizes come too close"
 CHORD_NEAR_CORNER = "a chord across a bend passes too close to a cell corner"
-
-
-def grid_key(ix2, iy2) -> np.ndarray:
-    """Key of a point of the doubled lattice (coordinates in units of s/2)."""
-    return pack(ix2, iy2)
 
 
 @dataclass(frozen=True)
@@ -1283,61 +1275,6 @@ def _unsigned_angle(u, v) -> np.ndarray:
 def _deviation(angle) -> np.ndarray:
     """min(angle, 180° − angle): how far a corner is from degenerate (0° or 180°)."""
     return np.minimum(angle, 180.0 - angle)
-
-
-def _wedges(star, theta, c_star, phi, c_region, n):
-    """For directions ``theta`` at stars ``star``: the star's chord directions just before and
-    after (counter-clockwise; NaN when the star has no chord) and the region between them."""
-    m = len(star)
-    prev_phi = np.full(m, np.nan)
-    next_phi = np.full(m, np.nan)
-    region = np.full(m, UNKNOWN, np.int64)
-    if len(c_star) == 0:
-        return prev_phi, next_phi, region
-    # Events sorted by (star, angle); chords repeated one turn below and above for the wrap.
-    ev_star = np.concatenate([c_star, c_star, c_star, star])
-    ev_ang = np.concatenate([phi - 360.0, phi, phi + 360.0, theta])
-    ev_chord = np.concatenate([np.arange(len(phi))] * 3 + [np.full(m, -1)])
-    ev_q = np.concatenate([np.full(3 * len(phi), -1), np.arange(m)])
-    o = np.lexsort((ev_chord < 0, ev_ang, ev_star))  # chords before queries at equal angle
-    ev_star, ev_ang, ev_chord, ev_q = ev_star[o], ev_ang[o], ev_chord[o], ev_q[o]
-    idx = np.arange(len(o))
-    is_chord = ev_chord >= 0
-    last = np.maximum.accumulate(np.where(is_chord, idx, -1))
-    nxt = np.minimum.accumulate(np.where(is_chord, idx, len(o))[::-1])[::-1]
-    q = ev_q >= 0
-    lp, ln = last[q], nxt[q]
-    qi = ev_q[q]
-    ok = (lp >= 0) & (ln < len(o))
-    ok[ok] &= (ev_star[lp[ok]] == ev_star[q][ok]) & (ev_star[ln[ok]] == ev_star[q][ok])
-    prev_phi[qi[ok]] = ev_ang[lp[ok]]
-    next_phi[qi[ok]] = ev_ang[ln[ok]]
-    region[qi[ok]] = c_region[ev_chord[lp[ok]]]
-    return prev_phi, next_phi, region
-
-
-def _largest_gap(e_star, e_ang, n) -> np.ndarray:
-    """``(n,)``: the largest angle between consecutive edge directions round each star (360
-    for a star with no edge, and for one edge)."""
-    gap = np.full(n, 360.0)
-    if len(e_star) == 0:
-        return gap
-    o = np.lexsort((e_ang, e_star))
-    st, an = e_star[o], e_ang[o]
-    first = np.ones(len(st), bool)
-    first[1:] = st[1:] != st[:-1]
-    start = np.flatnonzero(first)
-    nxt_ang = np.roll(an, -1)
-    last = np.ones(len(st), bool)
-    last[:-1] = st[1:] != st[:-1]
-    wrap_to = np.repeat(an[start], np.diff(np.append(start, len(st))))
-    d = np.where(last, wrap_to + 360.0 - an, nxt_ang - an)
-    best = np.zeros(n)
-    np.maximum.at(best, st, d)
-    has = np.zeros(n, bool)
-    has[st] = True
-    gap[has] = best[has]
-    return gap
 
 
 def _failed(conflicts: list, retry: np.ndarray | None = None) -> Polygons:

@@ -38,6 +38,7 @@ from . import tolerances as tol
 from .arrangement import Arrangement
 from .arrangement import build as build_arrangement
 from .errors import InvalidDomainError, InvalidOptionError
+from .svg import read_svg_curves
 
 log = logging.getLogger(__name__)
 
@@ -105,9 +106,8 @@ class Domain:
         Curved segments are flattened so that no chord deviates from the curve by more than
         ``flatness`` × the drawing's extent.
         """
-        from .svg import read_svg_curves
-
-        return cls(curves=tuple(read_svg_curves(path, flatness)))
+        pieces = read_svg_curves(path, flatness)
+        return cls(curves=tuple(Curve(points, closed) for points, closed in pieces))
 
     @classmethod
     def load(cls, path: str | Path) -> Domain:

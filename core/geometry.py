@@ -46,13 +46,6 @@ def cross2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
 
-def group_min(groups: np.ndarray, values: np.ndarray, n: int, fill: float = np.inf) -> np.ndarray:
-    """``out[g] = min(values[groups == g])`` for ``g < n``; ``fill`` where a group is empty."""
-    out = np.full(n, fill, dtype=np.float64)
-    np.minimum.at(out, groups, values)
-    return out
-
-
 def components(eu: np.ndarray, ev: np.ndarray, nv: int) -> np.ndarray:
     """Connected-component label (the smallest vertex of each) of a graph, vectorised.
 

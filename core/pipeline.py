@@ -49,7 +49,6 @@ from .cut import (
     CLOSE_CURVES,
     CROWDED_FEATURE,
     LOOP_IN_CELL,
-    NONGRID,
     OTHER_BAND,
     cut,
     preview_crossings,
@@ -63,10 +62,11 @@ from .errors import (
     UnresolvedFeatureError,
 )
 from .geometry import components, cross2, segment_tree
+from .keys import NONGRID, cells_around, dilate, pack, unpack
 from .mesh import CUT, DEFORMED, TEMPLATE, TRANSITION, QuadMesh, boundary_edges_of
-from .quadtree import Grid, pack, unpack
+from .quadtree import Grid
 from .quality import corner_angles
-from .refine import SAME_NODE, Zones, cells_around, matched_nodes, transition_quads
+from .refine import SAME_NODE, Zones, matched_nodes, transition_quads
 from .repel import (
     clear_features,
     corner_positions,
@@ -984,7 +984,7 @@ def _paper_bound_preview(
         changed_all.append(changed)
         moved = tilted
         around = _with_corner_cells(np.zeros((0, 2), np.int64), changed)
-        region = quadtree._dilate(around, 1, grid.n)
+        region = dilate(around, 1, grid.n)
         local = side_crossings(
             grid, np.column_stack(unpack(region)), moved.keys, moved.xy, curves, tree
         )
@@ -1028,7 +1028,7 @@ def _reverted_near(tilted, moved, conflicts, grid):
     """``tilted`` with every corner within ``TILT_CONFLICT_REACH`` cells of a conflict put back
     where ``moved`` has it (or on the lattice)."""
     where = np.concatenate([np.asarray(xy, np.float64).reshape(-1, 2) for _, xy in conflicts])
-    near = quadtree._dilate(grid.cell_of(where), tol.TILT_CONFLICT_REACH, grid.n)
+    near = dilate(grid.cell_of(where), tol.TILT_CONFLICT_REACH, grid.n)
     cx, cy = unpack(near)
     around = np.unique(np.concatenate([pack(cx + dx, cy + dy) for dx in (0, 1) for dy in (0, 1)]))
     back = np.isin(tilted.keys, around)
@@ -1105,7 +1105,7 @@ def _near_cells(grid: Grid, starts, ends, tree, radius: float) -> np.ndarray:
     t = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
     pts = starts[seg] + t[:, None] * (ends - starts)[seg]
     c = grid.cell_of(pts)
-    keys = quadtree._dilate(c, 1, grid.n)
+    keys = dilate(c, 1, grid.n)
     cx, cy = unpack(keys)
     lo = grid.xy(cx, cy)
     boxes = shapely.box(lo[:, 0], lo[:, 1], lo[:, 0] + s, lo[:, 1] + s)
@@ -1204,7 +1204,7 @@ def _cut_level(dom, base, d, scope, curves, tree, region_of, settings, timer, me
             at_border = _straddles_border(zone.allowed, block)
             if at_border.any():
                 return [(FEATURE_AT_BORDER, around_of[at_border])]
-        around = quadtree._dilate(block, 2, grid.n)
+        around = dilate(block, 2, grid.n)
         cells = _unique_cells(np.concatenate([cells, np.column_stack(unpack(around))]))
     if zone is not None and len(zone.forced):
         cells = _unique_cells(np.concatenate([cells, np.column_stack(unpack(zone.forced))]))
@@ -1486,9 +1486,9 @@ def _transition_angle_conflicts(base, zones, vertices, quads, origin, settings):
         coarse = _level_grid(base, e - 1)
         refined = zones.refined[e - 1]
         rc = np.column_stack(unpack(refined))
-        outside = quadtree._dilate(rc, 1, coarse.n)
+        outside = dilate(rc, 1, coarse.n)
         outside = outside[~np.isin(outside, refined)]
-        inside = quadtree._dilate(np.column_stack(unpack(outside)), 1, coarse.n)
+        inside = dilate(np.column_stack(unpack(outside)), 1, coarse.n)
         ring = np.union1d(outside, inside[np.isin(inside, refined)])
         cells = coarse.cell_of(centre[bad])
         here = np.isin(pack(cells[:, 0], cells[:, 1]), ring)

@@ -26,18 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: Multiplier packing an (x, y) pair of non-negative integer coordinates into one int64 key.
-KEY = np.int64(1) << 32
-
-
-def pack(ix: np.ndarray, iy: np.ndarray) -> np.ndarray:
-    """One int64 key per integer point: ``ix * 2**32 + iy`` (coordinates must be < 2**31)."""
-    return np.asarray(ix, dtype=np.int64) * KEY + np.asarray(iy, dtype=np.int64)
-
-
-def unpack(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    key = np.asarray(key, dtype=np.int64)
-    return key // KEY, key % KEY
+from .keys import dilate, pack, unpack
 
 
 @dataclass(frozen=True)
@@ -95,16 +84,6 @@ class Leaves:
         return np.left_shift(np.int64(1), self.level.astype(np.int64))
 
 
-def _dilate(cells: np.ndarray, ring: int, limit: int) -> np.ndarray:
-    """Unique keys of all cells within ``ring`` (Chebyshev) of ``cells`` (``(k,2)``), clipped."""
-    offs = np.arange(-ring, ring + 1)
-    dx, dy = np.meshgrid(offs, offs, indexing="ij")
-    x = (cells[:, 0:1] + dx.ravel()[None, :]).ravel()
-    y = (cells[:, 1:2] + dy.ravel()[None, :]).ravel()
-    ok = (x >= 0) & (y >= 0) & (x < limit) & (y < limit)
-    return np.unique(pack(x[ok], y[ok]))
-
-
 def build(grid: Grid, required: np.ndarray, grading: int = 1) -> Leaves:
     """Build the strongly balanced tree whose level-0 leaves include every ``required`` cell.
 
@@ -146,7 +125,7 @@ def build_leveled(
             parts.append(pack(wx // 2, wy // 2))
         if k >= 1 and len(split[k]):
             cx, cy = unpack(split[k])
-            ring = _dilate(np.column_stack([cx, cy]), grading, grid.n >> k)
+            ring = dilate(np.column_stack([cx, cy]), grading, grid.n >> k)
             px, py = unpack(ring)
             parts.append(pack(px // 2, py // 2))
         split[k + 1] = np.unique(np.concatenate(parts)) if parts else np.zeros(0, np.int64)

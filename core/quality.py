@@ -6,9 +6,12 @@ arrays. θ are interior angles in degrees; α is an element's shortest over its 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from .mesh import QuadMesh
+if TYPE_CHECKING:
+    from .mesh import QuadMesh
 
 
 def corner_angles(corners: np.ndarray) -> np.ndarray:

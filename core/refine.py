@@ -38,10 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from . import quadtree
-from .cut import NONGRID, grid_key
-from .quadtree import pack, unpack
-from .templates import _OFFSET, TEMPLATES
+from .keys import NONGRID, cell_keys, cells_around, dilate, grid_key, key_cells, pack
+from .templates import TEMPLATES
 
 #: Cells within this many cells of a refined cell are refined with it (a refined place is
 #: resolved with some room around it), and the margin that keeps zones nested.
@@ -55,29 +53,11 @@ SAME_NODE = 1e-9
 _SIDES = ((0, -1), (1, 0), (0, 1), (-1, 0))  # S, E, N, W neighbours
 
 
-def _keys(cells: np.ndarray) -> np.ndarray:
-    cells = np.asarray(cells, np.int64).reshape(-1, 2)
-    return pack(cells[:, 0], cells[:, 1])
-
-
-def _cells(keys: np.ndarray) -> np.ndarray:
-    return np.column_stack(unpack(keys))
-
-
-def cells_around(cells: np.ndarray, ring: int) -> np.ndarray:
-    """``(k * (2 ring + 1)², 2)``: the cells within ``ring`` (Chebyshev) of each of
-    ``cells (k, 2)``, cell by cell (unclipped, with repeats; reshape to
-    ``(k, (2 ring + 1)², 2)``)."""
-    span = np.arange(-ring, ring + 1)
-    offsets = np.stack(np.meshgrid(span, span, indexing="ij"), -1).reshape(1, -1, 2)
-    return (np.asarray(cells, np.int64).reshape(-1, 1, 2) + offsets).reshape(-1, 2)
-
-
 def _dilated(keys: np.ndarray, ring: int) -> np.ndarray:
     """Keys of every cell within ``ring`` (Chebyshev) of the cells ``keys``."""
     if len(keys) == 0:
         return keys
-    return quadtree._dilate(_cells(keys), ring, np.iinfo(np.int32).max)
+    return dilate(key_cells(keys), ring, np.iinfo(np.int32).max)
 
 
 @dataclass(frozen=True)
@@ -123,7 +103,7 @@ class Zones:
     def active(self, d: int, cells: np.ndarray) -> np.ndarray:
         """``(k,) bool``: depth-d cells meshed at depth d."""
         cells = np.asarray(cells, np.int64).reshape(-1, 2)
-        return self.in_region(d, cells) & ~np.isin(_keys(cells), self.refined_at(d))
+        return self.in_region(d, cells) & ~np.isin(cell_keys(cells), self.refined_at(d))
 
     def depth_at(self, cells_finest: np.ndarray, finest: int) -> np.ndarray:
         """``(k,)``: the depth that meshes each finest-depth cell."""
@@ -139,17 +119,17 @@ class Zones:
         refined = self.refined_at(d)
         forced, sides = [], []
         # Outer ring: this depth's cells beside its refined cells, and the sides between.
-        rc = _cells(refined)
+        rc = key_cells(refined)
         for ox, oy in _SIDES:
             nb = rc + (ox, oy)
             ok = self.active(d, nb)
-            forced.append(_keys(nb[ok]))
+            forced.append(cell_keys(nb[ok]))
             x2, y2 = 2 * rc[ok, 0] + 1 + ox, 2 * rc[ok, 1] + 1 + oy
             sides.append(grid_key(x2, y2))
         # Inner ring: this depth's cells beside the coarser depth's cells.
         if d >= 1:
             inner = self._border_cells(d)
-            forced.append(_keys(inner[self.active(d, inner)]))
+            forced.append(cell_keys(inner[self.active(d, inner)]))
 
         def allowed(cells, d=d):
             return self.active(d, cells)
@@ -162,7 +142,7 @@ class Zones:
 
     def _border_cells(self, d: int) -> np.ndarray:
         """``(k, 2)``: depth-d cells of the region beside a cell outside it."""
-        parents = _cells(self.refined_at(d - 1))
+        parents = key_cells(self.refined_at(d - 1))
         kids = np.concatenate([2 * parents + (a, b) for a in (0, 1) for b in (0, 1)])
         border = np.zeros(len(kids), bool)
         for ox, oy in _SIDES:
@@ -173,11 +153,11 @@ class Zones:
         """The depth-d lattice corners on the border with depth d − 1: ``(k, 2)`` corners and,
         per corner, the two depth-(d − 1) lattice corners whose middle it is (the same one
         twice for a coarse corner)."""
-        rc = _cells(self.refined_at(d - 1))
+        rc = key_cells(self.refined_at(d - 1))
         ends_a, ends_b = [], []
         for ox, oy in _SIDES:
             nb = rc + (ox, oy)
-            out = ~np.isin(_keys(nb), self.refined_at(d - 1))
+            out = ~np.isin(cell_keys(nb), self.refined_at(d - 1))
             c = rc[out]
             # The side of c facing (ox, oy), as its two lattice corners.
             if (ox, oy) == (0, -1):
@@ -195,21 +175,21 @@ class Zones:
         corner = np.concatenate([2 * a, a + b, 2 * b])
         pa = np.concatenate([a, a, b])
         pb = np.concatenate([a, b, b])
-        _, first = np.unique(_keys(corner), return_index=True)
+        _, first = np.unique(cell_keys(corner), return_index=True)
         return corner[first], pa[first], pb[first]
 
     def refine(self, d: int, cells: np.ndarray, ring: int = ZONE_RING) -> Zones:
         """Zones with the depth-d ``cells (k, 2)`` and the cells within ``ring`` of them
         refined."""
         cells = np.asarray(cells, np.int64).reshape(-1, 2)
-        add = _dilated(_keys(cells), ring)
-        add = add[self.active(d, _cells(add))]
+        add = _dilated(cell_keys(cells), ring)
+        add = add[self.active(d, key_cells(add))]
         refined = [*self.refined] + [np.zeros(0, np.int64)] * (d + 1 - len(self.refined))
         refined[d] = np.union1d(refined[d], add)
         # Nesting: every cell within ZONE_RING of a refined cell is in the region of its depth.
         for e in range(len(refined) - 1, 0, -1):
-            need = _cells(_dilated(refined[e], ZONE_RING))
-            refined[e - 1] = np.union1d(refined[e - 1], _keys(need >> 1))
+            need = key_cells(_dilated(refined[e], ZONE_RING))
+            refined[e - 1] = np.union1d(refined[e - 1], cell_keys(need >> 1))
         while refined and len(refined[-1]) == 0:
             refined.pop()
         return Zones(tuple(refined))
@@ -301,7 +281,6 @@ def transition_quads(quads, middles, position, fine_nodes, eps, key_base):
     local_xy[np.flatnonzero(a1), 5] = e_xy[:n1]
     local_xy[np.flatnonzero(a3), 6] = e_xy[n1:]
     centre_xy = _best_centres(local_xy, bits)
-    assert _OFFSET.shape[0] == 9
     new_quads, parent = [], []
     for pattern, pieces in TEMPLATES.items():
         sel = np.flatnonzero(bits == pattern)

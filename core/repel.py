@@ -30,6 +30,8 @@ import shapely
 
 from . import tolerances as tol
 from .geometry import closest_on_segments, points_near_segments
+from .keys import NONGRID, pack, unpack
+from .subdivide import node_lookup
 
 
 @dataclass(frozen=True)
@@ -259,7 +261,6 @@ def _normal(xy, pi, a, b, d):
 def corner_positions(grid, moved: Repelled):
     """``at(corners (k, 2)) -> (k, 2)``: lattice corners where ``moved`` put them (the others
     at their lattice position)."""
-    from .quadtree import pack
 
     order = np.argsort(moved.keys)
     keys, xy = moved.keys[order], moved.xy[order]
@@ -298,7 +299,6 @@ def clear_features(
 
     Returns the moved corners and a ``(f,) bool`` mask of demoted features.
     """
-    from .quadtree import pack
 
     s = grid.size
     want = 0.5 * delta * s
@@ -418,7 +418,6 @@ def tilt_moves(
     drop moves that lose clearance. Vectorised over the crossings; returns ``moved`` itself when
     nothing changes, else the updated :class:`Repelled`.
     """
-    from .quadtree import pack, unpack
 
     A, B, X = crossings["A"], crossings["B"], crossings["X"]
     la, lb = crossings["a"], crossings["b"]
@@ -524,7 +523,6 @@ def _with_moves(
 
 def _positions(moved: Repelled, grid, keys: np.ndarray) -> np.ndarray:
     """Where the lattice corners ``keys`` are: moved, or on the lattice."""
-    from .quadtree import unpack
 
     xy = grid.xy(*unpack(keys))
     if len(moved.keys):
@@ -539,7 +537,6 @@ def _positions(moved: Repelled, grid, keys: np.ndarray) -> np.ndarray:
 def _cell_worst(moved: Repelled, grid, cells, keys, xy) -> np.ndarray:
     """Per cell ``(k, 2)``: its worst corner ``min(θ, 180° − θ)`` with the corners ``keys``
     placed at ``xy`` and the others where ``moved`` has them."""
-    from .quadtree import pack
 
     ring = [(0, 0), (1, 0), (1, 1), (0, 1)]
     ck = np.stack([pack(cells[:, 0] + dx, cells[:, 1] + dy) for dx, dy in ring], axis=1)
@@ -564,7 +561,6 @@ def _cells_kept_in_bound(moved: Repelled, keys, xy, grid, halvings=3):
     """``xy`` for the corners ``keys``, with the moves that spoil a cell around them (a corner
     leaving [TILT_CELL_MIN, 180° − TILT_CELL_MIN] that was inside, or getting worse) halved
     ``halvings`` times and then undone."""
-    from .quadtree import pack, unpack
 
     kx, ky = unpack(keys)
     before = _positions(moved, grid, keys)
@@ -601,9 +597,6 @@ def deepen_moves(
     stay); no corner goes beyond ``max_move`` × s from its lattice point in either axis. The
     next cut re-measures (``pipeline``: tilt rounds). Returns the updated :class:`Repelled`.
     """
-    from .cut import NONGRID
-    from .quadtree import pack, unpack
-    from .subdivide import node_lookup
 
     bad_face = np.zeros(poly.n_faces, bool)
     bad_face[poly.face_cut & (worst < target_deg - 1e-9)] = True

@@ -24,8 +24,9 @@ import math
 
 import numpy as np
 
-from .cut import NONGRID, Polygons
+from .cut import Polygons
 from .geometry import cross2
+from .keys import NONGRID, KeyTable
 
 
 def subdivide(
@@ -51,13 +52,7 @@ def subdivide(
 
 def node_lookup(poly: Polygons):
     """``xy_of(keys) -> (k, 2)``: the positions of node keys of ``poly`` (one sort, shared)."""
-    order = np.argsort(poly.node_keys)
-    keys_sorted, xy_sorted = poly.node_keys[order], poly.node_xy[order]
-
-    def xy_of(keys: np.ndarray) -> np.ndarray:
-        return xy_sorted[np.searchsorted(keys_sorted, keys)]
-
-    return xy_of
+    return KeyTable(poly.node_keys, poly.node_xy).__getitem__
 
 
 def _quad_nodes(poly: Polygons):

@@ -16,14 +16,12 @@ import numpy as np
 from .errors import InvalidDomainError
 
 
-def read_svg_curves(path: str | FilePath, flatness: float = 1e-3) -> list:
-    """Return the :class:`~core.domain.Curve` list of every filled or stroked shape."""
+def read_svg_curves(path: str | FilePath, flatness: float = 1e-3) -> list[tuple[np.ndarray, bool]]:
+    """``(points (n, 2), closed)`` of every filled or stroked shape, in drawing order."""
     try:
         import svgelements as se
     except ImportError as exc:  # pragma: no cover - svgelements is a runtime dependency
         raise InvalidDomainError("reading SVG needs the svgelements package") from exc
-    from .domain import Curve
-
     try:
         svg = se.SVG.parse(str(path))
     except (OSError, ValueError, SyntaxError) as exc:
@@ -60,7 +58,7 @@ def read_svg_curves(path: str | FilePath, flatness: float = 1e-3) -> list:
             closed = True
         if closed and np.linalg.norm(points[-1] - points[0]) <= step:
             points = points[:-1]
-        curves.append(Curve(points, closed))
+        curves.append((points, closed))
     return curves
 
 

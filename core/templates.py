@@ -40,13 +40,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cut import grid_key
 from .geometry import components
-from .quadtree import Leaves, pack
+from .keys import grid_key, pack
+from .quadtree import Leaves
 
-# Local nodes and their doubled-lattice offsets (in units of the leaf width).
+#: Local nodes and their doubled-lattice offsets (in units of half the leaf's width).
 BL, BR, TR, TL, MS, ME, MN, MW, C = range(9)
-_OFFSET = np.array(
+NODE_OFFSET = np.array(
     [(0, 0), (2, 0), (2, 2), (0, 2), (1, 0), (2, 1), (1, 2), (0, 1), (1, 1)], dtype=np.int64
 )
 S_BIT, E_BIT, N_BIT, W_BIT = 1, 2, 4, 8
@@ -151,8 +151,8 @@ def template_quads(
             continue
         regions.append(np.repeat(region[t][sel], len(local)))
         loc = np.asarray(local)  # (q, 4)
-        ox = _OFFSET[loc, 0][None, :, :] * tw[sel, None, None]
-        oy = _OFFSET[loc, 1][None, :, :] * tw[sel, None, None]
+        ox = NODE_OFFSET[loc, 0][None, :, :] * tw[sel, None, None]
+        oy = NODE_OFFSET[loc, 1][None, :, :] * tw[sel, None, None]
         X = 2 * tx[sel, None, None] + ox
         Y = 2 * ty[sel, None, None] + oy
         quads.append(grid_key(X, Y).reshape(-1, 4))

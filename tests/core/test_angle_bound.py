@@ -111,7 +111,7 @@ def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains, monke
     it gives the whole table's angles for every crossing it keeps."""
     from core import pipeline
     from core.cut import preview_crossings, side_crossings
-    from core.quadtree import _dilate, unpack
+    from core.keys import dilate, unpack
     from core.repel import crossing_angles
 
     seen = {}
@@ -144,7 +144,7 @@ def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains, monke
     # A block of cells around a third of the crossings: kept ones read as in the whole table.
     grid = seen["grid"]
     cells = grid.cell_of(table["X"][::3])
-    region = _dilate(cells, 1, grid.n)
+    region = dilate(cells, 1, grid.n)
     moved = seen["moved"]
     local = side_crossings(
         grid, np.column_stack(unpack(region)), moved.keys, moved.xy, curves, seen["tree"]

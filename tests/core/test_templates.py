@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from core.quality import corner_angles
-from core.templates import _OFFSET, E_BIT, N_BIT, S_BIT, TEMPLATES, W_BIT
+from core.templates import E_BIT, N_BIT, NODE_OFFSET, S_BIT, TEMPLATES, W_BIT
 
 # Side bits → the local midpoint node on that side (mS=4, mE=5, mN=6, mW=7).
 SIDE_NODE = {S_BIT: 4, E_BIT: 5, N_BIT: 6, W_BIT: 7}
@@ -14,7 +14,7 @@ SIDE_NODE = {S_BIT: 4, E_BIT: 5, N_BIT: 6, W_BIT: 7}
 
 def quads_of(bits):
     loc = np.asarray(TEMPLATES[bits])
-    return _OFFSET[loc].astype(float) / 2.0  # unit square, (q, 4, 2)
+    return NODE_OFFSET[loc].astype(float) / 2.0  # unit square, (q, 4, 2)
 
 
 def test_exactly_the_eight_even_patterns():
