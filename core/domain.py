@@ -189,6 +189,34 @@ class ValidDomain:
             )
         )
 
+    def region_locator(self):
+        """``region_of(xy (k, 2)) -> (k,) int``: the region holding each point, −1 if none."""
+        regions = np.asarray(self.arrangement.regions, dtype=object)
+        for r in regions:
+            shapely.prepare(r)
+        tree = shapely.STRtree(regions)
+
+        def region_of(xy: np.ndarray) -> np.ndarray:
+            out = np.full(len(xy), -1, np.int64)
+            if len(xy) == 0:
+                return out
+            # Bounding boxes first (the tree), then the exact test on each region's prepared
+            # polygon: a "within" predicate in the tree query would not use the preparation, and
+            # a region with tens of thousands of vertices would be tested unprepared per point.
+            pi, ri = tree.query(shapely.points(xy))
+            order = np.argsort(ri, kind="stable")
+            pi, ri = pi[order], ri[order]
+            bounds = np.flatnonzero(np.diff(np.concatenate([[-1], ri, [len(regions)]])))
+            for a, b in zip(bounds[:-1], bounds[1:]):
+                if a == b:
+                    continue
+                pts = pi[a:b]
+                inside = shapely.contains_xy(regions[ri[a]], xy[pts, 0], xy[pts, 1])
+                out[pts[inside]] = ri[a]
+            return out
+
+        return region_of
+
     def segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """All chain segments: ``starts (m,2)``, ``ends (m,2)``, ``chain id (m,)``.
 
@@ -240,6 +268,40 @@ def _fmt(xy) -> str:
 def _validate(domain: Domain, fill: str) -> ValidDomain:
     if not domain.curves:
         raise InvalidDomainError("the domain has no curves: give at least one closed loop")
+    _check_coordinates(domain)
+    extent = domain.extent
+    if not extent > 0:
+        raise InvalidDomainError("the domain has zero extent: all its points coincide")
+    merge = tol.DUPLICATE_POINT * extent
+    grid = tol.COORDINATE_GRID * extent
+    loops, opens, open_curve = _valid_curves(domain, merge, grid, extent)
+    points = _merged_points(_on_grid(domain.points, grid), merge)
+    points, kept, loops, opens = _points_on_curves(points, loops, opens, extent)
+    oriented = _oriented(loops)
+    arr = build_arrangement(oriented, opens, fill, extent)
+    if not arr.regions:
+        raise InvalidDomainError(
+            f"nothing to mesh: no face of the curves is inside under fill {fill!r}"
+        )
+    region = shapely.union_all(np.asarray(arr.regions, dtype=object))
+    shapely.prepare(region)
+    _check_open_curves_inside(opens, open_curve, region, merge)
+    points, kept = _isolated_and_kept(points, kept, arr, region)
+    return ValidDomain(
+        loops=tuple(oriented),
+        region=region,
+        extent=extent,
+        bounds=domain.bounds,
+        fill=fill,
+        arrangement=arr,
+        open_curves=tuple(opens),
+        points=points,
+        kept=kept,
+    )
+
+
+def _check_coordinates(domain: Domain) -> None:
+    """Every coordinate finite and within ``MAX_COORDINATE``."""
     for i, c in enumerate(domain.curves):
         bad = ~np.isfinite(c.points).all(axis=1)
         if bad.any():
@@ -259,13 +321,11 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
         k = int(np.flatnonzero(bad)[0])
         raise InvalidDomainError(f"point {k} is {domain.points[k].tolist()}: not finite")
 
-    extent = domain.extent
-    if not extent > 0:
-        raise InvalidDomainError("the domain has zero extent: all its points coincide")
-    merge = tol.DUPLICATE_POINT * extent
-    grid = tol.COORDINATE_GRID * extent
 
-    loops, loop_curve, opens, open_curve = [], [], [], []
+def _valid_curves(domain: Domain, merge: float, grid: float, extent: float):
+    """The loops and the open curves, each validated (a nearly closed curve closed), and
+    the input index of each open curve; refuses a domain with no loop."""
+    loops, opens, open_curve = [], [], []
     for i, c in enumerate(domain.curves):
         p = _on_grid(c.points, grid)
         if len(p) == 0:
@@ -280,7 +340,6 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
             open_curve.append(i)
             continue
         loops.append(_valid_loop(p, i, merge, extent))
-        loop_curve.append(i)
     if not loops:
         gaps = ", ".join(
             f"curve {i} is open (its ends are "
@@ -292,32 +351,30 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
             'carried inside one). Close a curve, or mark it "closed": true if its last point '
             "should connect to its first"
         )
+    return loops, opens, open_curve
 
-    points = _merged_points(_on_grid(domain.points, grid), merge)
-    points, kept, loops, opens = _points_on_curves(points, loops, opens, extent)
 
-    oriented = _oriented(loops)
-    arr = build_arrangement(oriented, opens, fill, extent)
-    if not arr.regions:
+def _check_open_curves_inside(opens, open_curve, region, merge: float) -> None:
+    """Every open curve has a part inside the meshed region (else nothing carries it)."""
+    if not opens:
+        return
+    lines = np.asarray([shapely.LineString(p) for p in opens], dtype=object)
+    inside = shapely.length(shapely.intersection(lines, region))
+    for k in np.flatnonzero(inside <= merge):
+        i = open_curve[k]
+        p = opens[k]
         raise InvalidDomainError(
-            f"nothing to mesh: no face of the curves is inside under fill {fill!r}"
+            f"curve {i} is open (its ends are {np.linalg.norm(p[-1] - p[0]):.6g} apart) and "
+            "lies outside every meshed region, so there is nothing to carry it on. Close "
+            'it (mark it "closed": true) if it should bound a region, or move it inside one'
         )
-    region = shapely.union_all(np.asarray(arr.regions, dtype=object))
-    shapely.prepare(region)
-    if opens:
-        lines = np.asarray([shapely.LineString(p) for p in opens], dtype=object)
-        inside = shapely.length(shapely.intersection(lines, region))
-        for k in np.flatnonzero(inside <= merge):
-            i = open_curve[k]
-            p = opens[k]
-            raise InvalidDomainError(
-                f"curve {i} is open (its ends are {np.linalg.norm(p[-1] - p[0]):.6g} apart) and "
-                "lies outside every meshed region, so there is nothing to carry it on. Close "
-                'it (mark it "closed": true) if it should bound a region, or move it inside one'
-            )
+
+
+def _isolated_and_kept(points, kept, arr, region):
+    """The isolated points (all inside the region) and the kept points on the chains: a
+    point on a piece of curve the arrangement dropped (a curve retracing another, both sides
+    one region) is an isolated point after all."""
     if len(kept):
-        # A point on a piece of curve the arrangement dropped (a curve retracing another, both
-        # sides one region) is an isolated point after all.
         chain_xy = np.concatenate(arr.chains)
         on_chain = np.isin(kept[:, 0] + 1j * kept[:, 1], chain_xy[:, 0] + 1j * chain_xy[:, 1])
         points = np.concatenate([points, kept[~on_chain]])
@@ -330,17 +387,7 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
                 f"point {k} at {_fmt(points[k])} lies outside every meshed region; isolated "
                 "points must be inside the domain"
             )
-    return ValidDomain(
-        loops=tuple(oriented),
-        region=region,
-        extent=extent,
-        bounds=domain.bounds,
-        fill=fill,
-        arrangement=arr,
-        open_curves=tuple(opens),
-        points=points,
-        kept=kept,
-    )
+    return points, kept
 
 
 def _on_grid(p: np.ndarray, grid: float) -> np.ndarray:

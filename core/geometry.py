@@ -1,4 +1,4 @@
-"""Small vectorised geometry kernels shared by the stages (point–segment distances, pairs).
+"""Small vectorised geometry kernels shared by the stages: distances, angles, components.
 
 All functions take and return numpy arrays; shapes are given in each docstring.
 """
@@ -65,3 +65,43 @@ def components(eu: np.ndarray, ev: np.ndarray, nv: int) -> np.ndarray:
             if np.array_equal(jumped, parent):
                 break
             parent = jumped
+
+
+def corner_angles(corners: np.ndarray) -> np.ndarray:
+    """``(F, 4)`` interior angles (degrees) of quads given as ``(F, 4, 2)`` corners."""
+    prev = np.roll(corners, 1, axis=1) - corners
+    nxt = np.roll(corners, -1, axis=1) - corners
+    cross = nxt[..., 0] * prev[..., 1] - nxt[..., 1] * prev[..., 0]
+    dot = np.einsum("fkd,fkd->fk", nxt, prev)
+    ang = np.degrees(np.arctan2(cross, dot))
+    return np.where(ang < 0, ang + 360.0, ang)
+
+
+def interior_angle(a, b, c) -> np.ndarray:
+    """Interior angle (degrees, 0–360) at ``b`` of a counter-clockwise polygon ``… a b c …``."""
+    u, w = c - b, a - b
+    ang = np.degrees(np.arctan2(cross2(u, w), np.einsum("ij,ij->i", u, w)))
+    return np.where(ang < 0, ang + 360.0, ang)
+
+
+def unsigned_angle(u, v) -> np.ndarray:
+    """Angle (degrees, 0–180) between vectors ``u`` and ``v``."""
+    return np.degrees(np.abs(np.arctan2(cross2(u, v), np.einsum("...i,...i->...", u, v))))
+
+
+def deviation(angle) -> np.ndarray:
+    """min(angle, 180° − angle): how far a corner is from degenerate (0° or 180°)."""
+    return np.minimum(angle, 180.0 - angle)
+
+
+def point_line_distance(p, a, b) -> np.ndarray:
+    """Distances ``(k,)`` of points ``p`` from the lines through ``a`` and ``b`` (all ``(k, 2)``)."""
+    return np.abs(cross2(b - a, p - a)) / np.hypot(*(b - a).T)
+
+
+def corner_deviations(corners: np.ndarray) -> np.ndarray:
+    """``(..., 4)``: how far each corner of quads ``(..., 4, 2)`` (either orientation) is from
+    degenerate, min(θ, 180° − θ) in degrees."""
+    nxt = np.roll(corners, -1, axis=-2) - corners
+    prev = np.roll(corners, 1, axis=-2) - corners
+    return deviation(unsigned_angle(nxt, prev))

@@ -41,7 +41,7 @@ class QuadMesh:
     origin : (F,) int8, the stage that made each quad: ``CUT`` (subdivided polygon of a cut
         cell), ``DEFORMED`` (subdivided uncut cell with moved corners), ``TEMPLATE``, or
         ``TRANSITION`` (a template piece of a subdivided quad where two cell sizes meet,
-        ``core/refine.py``)
+        ``core/transitions.py``)
     """
 
     vertices: np.ndarray

@@ -48,6 +48,11 @@ class Grid:
         """``(k, 2) float64`` positions of integer lattice points (in finest units)."""
         return self.origin + np.column_stack([ix, iy]).astype(np.float64) * self.size
 
+    def halved(self, times: int) -> Grid:
+        """This grid with its cells halved ``times`` times: same origin, so the lattices nest
+        (local refinement cuts each depth on its own lattice)."""
+        return Grid(origin=self.origin, size=self.size / 2.0**times, levels=self.levels + times)
+
     def cell_of(self, xy: np.ndarray) -> np.ndarray:
         """``(k, 2) int64`` level-0 cells holding each point (floor of lattice coordinates)."""
         return np.floor((np.asarray(xy) - self.origin) / self.size).astype(np.int64)

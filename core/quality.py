@@ -10,18 +10,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .geometry import corner_angles
+
 if TYPE_CHECKING:
     from .mesh import QuadMesh
-
-
-def corner_angles(corners: np.ndarray) -> np.ndarray:
-    """``(F, 4)`` interior angles (degrees) of quads given as ``(F, 4, 2)`` corners."""
-    prev = np.roll(corners, 1, axis=1) - corners
-    nxt = np.roll(corners, -1, axis=1) - corners
-    cross = nxt[..., 0] * prev[..., 1] - nxt[..., 1] * prev[..., 0]
-    dot = np.einsum("fkd,fkd->fk", nxt, prev)
-    ang = np.degrees(np.arctan2(cross, dot))
-    return np.where(ang < 0, ang + 360.0, ang)
 
 
 def edge_ratios(corners: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ Every quadtree leaf that is neither cut nor deformed (a *template leaf*) is an e
 of its four sides either carries a node at its midpoint ("split") or not. A square can be cut
 into quads only if an even number of its sides are split, so the sides whose state is not forced
 are chosen to make every leaf even — the "pairing" of the paper, solved exactly as a T-join
-(``ALGORITHM_NOTES.md`` C):
+(docs/design.md sections 0 and 7):
 
 ======================================  =====================================================
 across the side                          state

@@ -17,10 +17,10 @@ DELTA = 0.25
 #: it (a thin feature) and the cells are refined.
 MIN_CORNER_CLEARANCE = 0.12
 
-#: Near a sharp vertex (within FEATURE_ZONE × s) a corner may keep only this clearance (× s):
+#: Near a kept vertex (within KEPT_ZONE × s) a corner may keep only this clearance (× s):
 #: inside an acute corner of the curve no move of at most δ gets farther from both branches.
-MIN_CORNER_CLEARANCE_AT_FEATURE = 0.03
-FEATURE_ZONE = 1.0
+MIN_CORNER_CLEARANCE_AT_KEPT = 0.03
+KEPT_ZONE = 1.0
 
 #: A chord (the straight replacement of the curve inside a cell) may deviate from the curve by at
 #: most this (× s). Beyond it the cell is too coarse for the curve's curvature and is refined.
@@ -31,7 +31,7 @@ MAX_CHORD_DEVIATION = 0.25
 
 #: A sharp (kept) curve vertex must be at least this far (× s) from the sides of its cell, or the
 #: polygons around it become slivers; closer means refine.
-MIN_FEATURE_CLEARANCE = 0.1
+MIN_KEPT_CLEARANCE = 0.1
 
 #: A curve excursion that leaves a cell and comes back through the same side is dropped (the
 #: curve is replaced by its chord in the other cell) when it is shallower than this (× s); a
@@ -78,28 +78,28 @@ ON_CURVE = 1e-9
 MIN_CORNER_CHORD = 0.05
 
 #: Two chords in one cell that share no node must keep this far apart (× s): a strip of the
-#: domain between two curves thinner than that is cut into slivers (5.9° seen where a hole
-#: nearly touched its outline), so the cell is refined instead.
+#: domain between two curves thinner than that is cut into sliver polygons, whose quads have
+#: corners of a few degrees, so the cell is refined instead.
 MIN_CHORD_GAP = 0.1
 
 #: ... except for chords within this distance (× s) of a kept vertex or point: two curves
 #: leaving a vertex at a small angle are closer than any fraction of the cell near it, at
-#: every cell size, so refining could never resolve them (a 2.2° lobe at a self-crossing seen by
-#: fuzzing); only wedges sharper than about MIN_CHORD_GAP / CHORD_GAP_APEX_ZONE radians (1.4°)
-#: still refine beyond the zone.
+#: every cell size, so refining could never resolve them (a narrow lobe at a self-crossing);
+#: only wedges sharper than about MIN_CHORD_GAP / CHORD_GAP_APEX_ZONE radians (1.4°) still
+#: refine beyond the zone.
 CHORD_GAP_APEX_ZONE = 4.0
 
-#: At a sharp vertex, a polygon corner wider than this (degrees) is split by a diagonal, so that
+#: At a kept vertex, a polygon corner wider than this (degrees) is split by a diagonal, so that
 #: every polygon stays convex and the quads at the vertex stay below ~this angle.
-MAX_FEATURE_WEDGE = 150.0
+MAX_KEPT_WEDGE = 150.0
 
-#: Sharp vertices closer than this (× s) along their loop are one corner at cell size s; only
-#: the one turning most is kept (see pipeline._features_at_scale).
-FEATURE_MERGE = 0.25
+#: Sharp vertices closer than this (× s) along their chain are one corner at cell size s; only
+#: the one turning most is kept (``curves.Curves.kept``).
+KEPT_MERGE = 0.25
 
 #: A chord's midpoint moves towards the curve by at most this fraction of its distance to the
 #: centre of the meshed polygon beside it; more would flatten that polygon's quads towards 180°
-#: (seen on the lake's thin slivers between a chord and a cell side).
+#: (a thin polygon between a chord and a cell side has its centre close to the chord).
 MAX_MIDPOINT_SHIFT = 0.25
 
 #: Fig. 6 spokes (an isolated point's or a hanging curve's free end's cell is split into four):
@@ -112,7 +112,7 @@ SPOKE_SIDE_MARGIN = 0.3
 SPOKE_BULGE = 0.2
 SPOKE_PULL = 0.6
 
-#: A meshed wedge at a star wider than this (degrees) is cut by spokes (cut._spokes); up to it
+#: A meshed wedge at a star wider than this (degrees) is cut by spokes (``spokes.py``); up to it
 #: the wedge's quad is within the paper's bound already.
 SPOKE_MAX_WEDGE = 135.0
 
@@ -126,25 +126,25 @@ STAR_CLEARANCE = 0.35
 
 #: An isolated point moves its nearest lattice corner onto itself when the four cells around
 #: that corner keep every angle within [POINT_SNAP_MIN, 180° − POINT_SNAP_MIN]
-#: (pipeline._snapped_points; a move of (s/4, s/4) gives 53°–127°). Farther points are at least
+#: (``level.snapped_points``; a move of (s/4, s/4) gives 53°–127°). Farther points are at least
 #: STAR_CLEARANCE from every side of their cell after repelling, and split it (Fig. 6).
 POINT_SNAP_MIN = 50.0
 
 # ---- quality="paper": the cut-corner bound of the paper's own analysis ----------------------
 
-#: Notes E: with corners repelled δ from a straight curve, a crossing meets its side at no
-#: less than arctan(2δ/s) (26.57° at δ = s/4). On a curved input the quads at a crossing have
-#: their corner against the edge to the chord's midpoint, which turns from the tangent by up to
-#: half the curve's turn in the cell (measured: 25.1° on the flower, 22.2° on the lake). Before
+#: With corners repelled δ from a straight curve, a crossing meets its side at no less than
+#: arctan(2δ/s) (26.57° at δ = s/4; docs/design.md section 0). On a curved input the quads at a
+#: crossing have their corner against the edge to the chord's midpoint, which turns from the
+#: tangent by up to half the curve's turn in the cell, so it can fall a few degrees below. Before
 #: cutting, a crossing below the bound has its side tilted (the moves of quality="tilt", capped
 #: at TILT_MAX_MOVE) to PAPER_CUT_MARGIN degrees above it, and the crossings around the moved
-#: corners are measured again, at most PAPER_PREVIEW_ROUNDS times (pipeline._paper_bound_preview).
-#: The margin absorbs the chords turning again when their crossings move: with 3° one round
-#: nearly always suffices; 0.5° and 1° left a corner of the text sample at 25.8° and 26.2°.
+#: corners are measured again, at most PAPER_PREVIEW_ROUNDS times (``tilt.paper_bound_preview``).
+#: The margin absorbs the chords turning again when their crossings move, so that one round
+#: nearly always suffices (docs/design.md section 4b).
 PAPER_CUT_MARGIN = 3.0
 PAPER_PREVIEW_ROUNDS = 3
 
-# ---- quality="tilt" (ALGORITHM_NOTES.md E; docs/angle-bound.md) ----------------------------
+# ---- quality="tilt" (docs/design.md sections 0 and 9; docs/angle-bound.md) ---------------
 
 #: A crossing whose quads' corner (side against the curve, or against the edge to the chord's
 #: midpoint) is below TILT_TRIGGER degrees has its side's end corners moved until the crossing
@@ -158,8 +158,8 @@ TILT_TARGET = 45.5
 TILT_MAX_MOVE = 0.5
 
 #: The tilt is re-measured on the new cut and repeated at most this many times (a tilted side
-#: moves its crossings, which turns the chords beside them); on the smooth samples it settles
-#: in one to three rounds, on the lake's kinks it uses them all.
+#: moves its crossings, which turns the chords beside them); smooth curves settle in one to
+#: three rounds, kinks closer than a cell may use them all.
 TILT_ROUNDS = 6
 
 #: When a tilt round's cut fails somewhere (a moved corner came too close to another curve),
@@ -171,7 +171,7 @@ TILT_CONFLICT_REACH = 2
 
 #: A cut polygon too flat for its quads to reach 45° even with the best centre (a straight
 #: curve along a cell's diagonal) moves its free corners this far (× s) per round away from
-#: its chord (repel.deepen_moves).
+#: its chord (``tilt.deepen_moves``).
 DEEPEN_STEP = 0.1
 
 #: Tilt and deepen moves keep every corner of the cells around a moved corner within
@@ -184,8 +184,8 @@ TILT_CELL_MIN = 45.0
 #: different sizes. Closer than the cells of two sizes reach (about 3.5 coarse cells for the
 #: coarse band, 2 for the finer one and its graded ring), the two would share cells: the cut
 #: reports a curve of another band in its cells and the tree reports a coarse cell that a finer
-#: one grades into, and the coarser band is refined too. 4 keeps both reports rare (measured:
-#: never on the samples; the lake at 1/700 of its extent meshes 7.8 % fewer quads than with 8).
+#: one grades into, and the coarser band is refined too. 4 keeps both reports rare while a
+#: larger gap would merge bands that can keep their own sizes (docs/design.md section 6b).
 BAND_GAP = 4.0
 
 #: A refinement zone (the cells around an unresolved place, docs/design.md section 6) that
@@ -197,13 +197,12 @@ ZONE_SHARE = 0.5
 
 def transition_bounds(delta: float) -> dict:
     """The angles (degrees, per quad origin: cut, deformed, template, transition) a quad beside
-    a refinement zone's border must keep, else the zone grows (pipeline). The first three are
-    the bounds the same quads keep away from borders with the paper variant (the only one zones
-    serve): cut quads notes E's [arctan(2δ/s), 180° − that], deformed cells the paper's
-    moved-square bound (section 3.2), template leaves [45°, 135°]. The template pieces of the
-    coarse quads at a border (``core/refine.py``, rule 3) keep the cut quads' bound, the
-    paper variant's range on smooth curves: a template drawn for a square gives 45° on an
-    exact one, and its pieces on a deformed square reach 40° (a dumbbell's neck), on a cut
-    quad below 30°."""
+    a refinement zone's border must keep, else the zone grows (``transitions.py``). The first
+    three are the bounds the same quads keep away from borders with the paper variant (the only
+    one zones serve): cut quads [arctan(2δ/s), 180° − that] (docs/design.md section 0),
+    deformed cells the paper's moved-square bound (section 3.2), template leaves [45°, 135°].
+    The template pieces of the coarse quads at a border (``zones.py``, rule 3) keep the cut
+    quads' bound, the paper variant's range on smooth curves: a template drawn for a square
+    gives 45° on an exact one, and less on the deformed and cut quads it splits here."""
     cut = math.degrees(math.atan(2.0 * delta))
     return {0: (cut, 180.0 - cut), 1: (48.67, 148.8), 2: (45.0, 135.0), 3: (cut, 180.0 - cut)}

@@ -191,13 +191,10 @@ def refinement_picture(path: Path) -> None:
     import numpy as np
     from matplotlib.collections import PolyCollection
 
-    from core import pipeline
-
     domain = _strip_and_circle()
     zoned = core.quad_mesh(domain, size=0.1)
     finest = zoned.stats["size_finest"]
-    with pipeline.without_zones():
-        banded = core.quad_mesh(domain, size=0.1)
+    banded = core.quad_mesh(domain, size=0.1, refinement="bands")
     everywhere = core.quad_mesh(domain, size=finest)
     fig, axes = plt.subplots(3, 1, figsize=(11, 9.6))
     for ax, mesh, label in (

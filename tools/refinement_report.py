@@ -1,8 +1,7 @@
 """The numbers of ``docs/design.md`` section 6: ``python tools/refinement_report.py [--random N]``.
 
-Refinement zones (``core/refine.py``) against whole-band refinement, in the same process on the
-same domains (band refinement is what the pipeline does with zones switched off,
-``pipeline.without_zones()``), quality="paper":
+Refinement zones (``core/zones.py``) against whole-band refinement (``core/bands.py``, what
+``refinement="bands"`` asks for), in the same process on the same domains, quality="paper":
 
 1. A unit circle with a hole of radius 0.5 that comes within ``gap`` of it (the strip of
    ``tests/core/test_refinement.py``) at three (gap, size) pairs: quads, finest size, the length
@@ -21,7 +20,6 @@ import logging
 import statistics
 import sys
 import time
-from contextlib import nullcontext
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +29,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import core  # noqa: E402
-from core import pipeline  # noqa: E402
 from core.quality import corner_angles  # noqa: E402
 
 
@@ -46,11 +43,10 @@ def near_hole(radius: float, gap: float, direction: float = 0.0, n: int = 2000):
 def run(domain, size: float, zones: bool, repeat: int = 1):
     """The mesh and the median time of ``repeat`` runs, with zones on or off."""
     times = []
-    with nullcontext() if zones else pipeline.without_zones():
-        for _ in range(repeat):
-            t = time.perf_counter()
-            mesh = core.quad_mesh(domain, size=size)
-            times.append(time.perf_counter() - t)
+    for _ in range(repeat):
+        t = time.perf_counter()
+        mesh = core.quad_mesh(domain, size=size, refinement="auto" if zones else "bands")
+        times.append(time.perf_counter() - t)
     return mesh, statistics.median(times)
 
 

@@ -104,60 +104,64 @@ def test_paper_variant_cut_corners_meet_the_notes_e_bound_on_random_smooth_domai
     assert ang.max() <= 180.0 - CUT_BOUND + 1e-9, f"cut corner {ang.max():.3f}° at size {s:.4g}"
 
 
-def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains, monkeypatch):
-    """The paper variant measures crossings before cutting (``cut.preview_crossings``): on the
+def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains):
+    """The paper variant measures crossings before cutting (``preview_crossings``): on the
     flower its table has the cut's crossings, its angle is never above the cut's (it bounds
     the corner from both places the cut may put a chord's midpoint), and on a region of cells
     it gives the whole table's angles for every crossing it keeps."""
-    from core import pipeline
-    from core.cut import preview_crossings, side_crossings
-    from core.keys import dilate, unpack
-    from core.repel import crossing_angles
+    from core.crossings import preview_crossings, side_crossings
+    from core.curves import Curves
+    from core.cut import cut
+    from core.geometry import segment_tree
+    from core.keys import cell_corner_keys, corner_cells, dilate, unique_cells, unpack
+    from core.level import near_cells
+    from core.quadtree import grid_for
+    from core.repel import Repelled, repel
+    from core.tilt import crossing_angles
 
-    seen = {}
-
-    def spy(moved, pre, preview, grid, curves, kept, chains, tree, *_rest):
-        seen.update(pre=pre, grid=grid, curves=curves, kept=kept, chains=chains, tree=tree)
-        seen["moved"] = moved
-        return moved, pre  # cut with the plain corners, so the cut's table matches ``pre``
-
-    monkeypatch.setattr(pipeline, "_paper_bound_preview", spy)
     flower = domains["flower"]
-    polys = {}
-    real_cut = pipeline.cut
-
-    def cut_spy(*args):
-        polys["p"] = real_cut(*args)
-        return polys["p"]
-
-    monkeypatch.setattr(pipeline, "cut", cut_spy)
-    core.quad_mesh(flower, size=flower.extent * 0.00833)
-    pre, curves, kept = seen["pre"], seen["curves"], seen["kept"]
-    table = preview_crossings(pre, curves, kept, seen["chains"])
-    exact = polys["p"].crossings
-    key = {tuple(np.round(x, 12)): i for i, x in enumerate(table["X"])}
-    match = np.array([key[tuple(np.round(x, 12))] for x in exact["X"]])
-    assert len(match) == len(table["X"]) > 100
+    size = flower.extent * 0.00833
+    curves = Curves.of(flower)
+    tree = segment_tree(curves.starts, curves.ends)
+    grid = grid_for(flower.bounds, size)
+    delta = tol.DELTA * size
+    cells = near_cells(grid, curves.starts, curves.ends, tree, delta * (1.0 + 1e-6))
+    keys = cell_corner_keys(cells)
+    moved = repel(keys, grid.xy(*unpack(keys)), curves.starts, curves.ends, tree, size)
+    kept = curves.kept(30.0, size)
+    cells = unique_cells(np.concatenate([cells, corner_cells(moved.keys)]))
+    pre = side_crossings(grid, cells, moved.keys, moved.xy, curves, tree)
+    polys = cut(
+        grid,
+        pre.cells,
+        moved.keys,
+        moved.xy,
+        curves,
+        kept,
+        tree,
+        flower.region_locator(),
+        pre=pre,
+    )
+    assert not polys.conflicts
+    table = preview_crossings(pre, curves, kept)
+    exact = polys.crossings
+    key = {tuple(np.round(x, 12)): i for i, x in enumerate(table.x)}
+    match = np.array([key[tuple(np.round(x, 12))] for x in exact.x])
+    assert len(match) == len(table.x) > 100
     assert np.all(crossing_angles(table)[match] <= crossing_angles(exact) + 1e-9)
     assert (crossing_angles(table)[match] < crossing_angles(exact) - 1e-6).any()
 
     # A block of cells around a third of the crossings: kept ones read as in the whole table.
-    grid = seen["grid"]
-    cells = grid.cell_of(table["X"][::3])
-    region = dilate(cells, 1, grid.n)
-    moved = seen["moved"]
+    region = dilate(grid.cell_of(table.x[::3]), 1, grid.n)
     local = side_crossings(
-        grid, np.column_stack(unpack(region)), moved.keys, moved.xy, curves, seen["tree"]
+        grid, np.column_stack(unpack(region)), moved.keys, moved.xy, curves, tree
     )
-    part = preview_crossings(local, curves, kept, seen["chains"], region)
-    assert 0 < len(part["X"]) < len(table["X"])
-    at = np.array([key[tuple(np.round(x, 12))] for x in part["X"]])
+    part = preview_crossings(local, curves, kept, None, region)
+    assert 0 < len(part.x) < len(table.x)
+    at = np.array([key[tuple(np.round(x, 12))] for x in part.x])
     np.testing.assert_allclose(crossing_angles(part), crossing_angles(table)[at], atol=1e-9)
 
     # Updating step 1 after moving some corners gives what computing it afresh gives.
-    from core.pipeline import _with_corner_cells
-    from core.repel import Repelled
-
     some = moved.keys[::7]
     shifted = Repelled(
         keys=np.concatenate([moved.keys, some + 1]),  # and corners not moved before
@@ -165,8 +169,9 @@ def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains, monke
         conflicts=moved.conflicts,
     )
     changed = np.unique(some + 1)
-    cells_now = _with_corner_cells(pre.cells, shifted.keys)  # more cells than ``pre``'s
-    args = (grid, cells_now, shifted.keys, shifted.xy, curves, seen["tree"])
+    # more cells than ``pre``'s: those around every moved corner
+    cells_now = unique_cells(np.concatenate([pre.cells, corner_cells(shifted.keys)]))
+    args = (grid, cells_now, shifted.keys, shifted.xy, curves, tree)
     fresh, updated = side_crossings(*args), side_crossings(*args, since=(pre, changed))
     for name in ("side_key", "a_xy", "b_xy", "si", "gj", "u", "cx"):
         np.testing.assert_array_equal(getattr(updated, name), getattr(fresh, name), err_msg=name)

@@ -9,11 +9,16 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import core
 from core.cli import main
+from core.geometry import components
+from core.mesh import TEMPLATE
+from core.quality import corner_angles
 
 from .conftest import SAMPLES, sample_path
+from .invariants import assert_valid_mesh
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -92,11 +97,28 @@ def test_svg_reader_applies_transforms_and_flips_y(tmp_path):
     assert np.allclose(p.min(axis=0), [10, -30]) and np.allclose(p.max(axis=0), [30, -20])
 
 
-def test_real_svg_icon_meshes():
+@pytest.mark.parametrize("quality", ["paper", "tilt"])
+def test_real_svg_icon_meshes(quality):
+    """matplotlib's home icon, read through svgelements: two separate outlines (the house and
+    its roof). The mesh keeps every invariant (area, curves carried, conforming), has a region
+    for each, bounded by exactly two loops; its rounded corners bend tighter than a cell at
+    extent / 30, so the boundary refines once, and its edges are then about half the finest
+    size; its template cells are within [45°, 135°]."""
     d = core.Domain.load(sample_path("home_icon")).validated()
     assert len(d.loops) == 2
-    mesh = core.quad_mesh(d, size=d.extent / 30)
-    assert mesh.n_quads > 100
+    s = d.extent / 30
+    mesh = core.quad_mesh(d, size=s, quality=quality)
+    assert_valid_mesh(mesh, d)
+    assert set(mesh.regions.tolist()) == {0, 1}
+    e = mesh.boundary_edges
+    loops = components(e[:, 0], e[:, 1], mesh.n_vertices)[np.unique(e)]
+    assert len(np.unique(loops)) == 2
+    assert mesh.stats["refinements"] <= 1
+    finest = mesh.stats["size_finest"]
+    length = np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1)
+    assert 0.3 * finest < np.median(length) < 0.7 * finest
+    ang = corner_angles(mesh.corners())[mesh.origin == TEMPLATE]
+    assert len(ang) and ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
 
 
 def test_core_never_imports_blender():

@@ -4,8 +4,8 @@ A circle with a circular hole that nearly touches it leaves a strip of the domai
 thousandths wide. At the requested size that strip runs through cells whose chords would be
 closer than ``MIN_CHORD_GAP`` × s, so the boundary cell size is halved until they are not — or,
 below ``min_size``, the error names the place. Refinement is local: the paper variant refines a
-zone around the strip only (``refine.py``), and where zones do not pay off, the band of curves
-that needs it (``pipeline._mesh_by_bands``): a circle far from the strip keeps the requested size.
+zone around the strip only (``zones.py``), and where zones do not pay off, the band of curves
+that needs it (``bands.py``): a circle far from the strip keeps the requested size.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import core
-from core import pipeline
 from core import tolerances as tol
 from core.mesh import TRANSITION
 from core.quality import corner_angles
@@ -45,10 +44,8 @@ def nearly_touching():
     return core.Domain(curves=_strip_curves()).validated()
 
 
-@pytest.fixture
-def bands_only(monkeypatch):
-    """Band refinement for every conflict (no zones): what the band tests are about."""
-    monkeypatch.setattr(pipeline, "ZONE_REASONS", ())
+#: Band refinement for every conflict (no zones): what the band tests are about.
+BANDS = {"refinement": "bands"}
 
 
 def _assert_paper_bounds(mesh):
@@ -86,14 +83,13 @@ def test_a_thin_strip_is_refined_until_its_chords_keep_apart(nearly_touching, qu
         assert mesh.stats["refinement"] == "zones"
 
 
-def test_a_narrow_place_refines_only_a_zone_around_it(nearly_touching, monkeypatch):
+def test_a_narrow_place_refines_only_a_zone_around_it(nearly_touching):
     """The strip's cells are refined, not its two loops: a fraction of the curves' length is
     meshed finer, a fraction of band refinement's quads, and the loops away from the strip keep
     the requested size; the borders between sizes conform (``assert_valid_mesh``: no hanging
     node) and keep every bound the unrefined mesh keeps."""
     zoned = core.quad_mesh(nearly_touching, size=0.1)
-    monkeypatch.setattr(pipeline, "ZONE_REASONS", ())
-    whole = core.quad_mesh(nearly_touching, size=0.1)
+    whole = core.quad_mesh(nearly_touching, size=0.1, **BANDS)
     assert_valid_mesh(zoned, nearly_touching)
     _assert_paper_bounds(zoned)
     assert zoned.stats["refinement"] == "zones" and whole.stats["refinement"] == "bands"
@@ -141,7 +137,7 @@ def _assert_no_worse_than_bands(zoned, whole):
 
 
 @pytest.mark.parametrize("width", [0.01, 0.004])
-def test_a_narrow_neck_of_one_loop_refines_only_around_the_neck(width, monkeypatch):
+def test_a_narrow_neck_of_one_loop_refines_only_around_the_neck(width):
     """Two disks joined by a neck 0.4 long and ``width`` wide: one loop, so band refinement
     refines all of it; a zone refines the neck and its ends (sharp corners) only."""
     shape = shapely.union_all(
@@ -154,8 +150,7 @@ def test_a_narrow_neck_of_one_loop_refines_only_around_the_neck(width, monkeypat
     domain = core.Domain(curves=[np.asarray(shape.exterior.coords)[:-1]]).validated()
     zoned = core.quad_mesh(domain, size=0.1)
     assert_valid_mesh(zoned, domain)
-    monkeypatch.setattr(pipeline, "ZONE_REASONS", ())
-    whole = core.quad_mesh(domain, size=0.1)
+    whole = core.quad_mesh(domain, size=0.1, **BANDS)
     _assert_no_worse_than_bands(zoned, whole)
     assert zoned.stats["refinement"] == "zones"
     assert zoned.stats["size_finest"] == whole.stats["size_finest"] < 0.1
@@ -164,12 +159,12 @@ def test_a_narrow_neck_of_one_loop_refines_only_around_the_neck(width, monkeypat
 
 
 @pytest.mark.parametrize("quality", ["paper", "tilt"])
-def test_refinement_stays_with_the_curves_that_need_it(quality, bands_only):
+def test_refinement_stays_with_the_curves_that_need_it(quality):
     """Band refinement: a unit circle 3 units away from the strip keeps the requested size;
     the strip's curves refine; the mesh costs fewer quads than refining everything to the
     strip's size."""
     domain = core.Domain(curves=[*_strip_curves(), _circle(5.0)]).validated()
-    mesh = core.quad_mesh(domain, size=0.1, quality=quality)
+    mesh = core.quad_mesh(domain, size=0.1, quality=quality, **BANDS)
     assert_valid_mesh(mesh, domain)
     finest = mesh.stats["size_finest"]
     assert mesh.stats["refinements"] >= 2 and finest <= 0.1 / 4
@@ -182,30 +177,28 @@ def test_refinement_stays_with_the_curves_that_need_it(quality, bands_only):
 
 
 @pytest.mark.parametrize("quality", ["paper", "tilt"])
-def test_a_finer_band_grading_into_a_coarser_one_refines_it(
-    quality, monkeypatch, caplog, bands_only
-):
+def test_a_finer_band_grading_into_a_coarser_one_refines_it(quality, monkeypatch, caplog):
     """With bands allowed closer than their cells reach (BAND_GAP lowered to 2), the strip's
     refined cells and their wide grading rings reach the neighbouring circle's cells: the
     quadtree reports them, and that circle is refined as well instead of losing a leaf."""
     monkeypatch.setattr(tol, "BAND_GAP", 2.0)
     domain = core.Domain(curves=[*_strip_curves(), _circle(2.3)]).validated()
-    with caplog.at_level(logging.INFO, logger="core.pipeline"):
-        mesh = core.quad_mesh(domain, size=0.1, grading=4, quality=quality)
+    with caplog.at_level(logging.INFO, logger="core"):
+        mesh = core.quad_mesh(domain, size=0.1, grading=4, quality=quality, **BANDS)
     assert_valid_mesh(mesh, domain)
     assert "grades into these cells" in caplog.text
     assert mesh.size < 0.1  # the neighbouring circle refined too
 
 
 @pytest.mark.parametrize("quality", ["paper", "tilt"])
-def test_a_coarse_curve_in_finer_cells_refines_its_band(quality, monkeypatch, caplog, bands_only):
+def test_a_coarse_curve_in_finer_cells_refines_its_band(quality, monkeypatch, caplog):
     """With bands allowed far closer than a cell (BAND_GAP 0.5), a circle 0.1 from the strip's
     outline is a band of its own: the strip's refined cells then hold a piece of that circle,
     the cut reports it, and the circle is refined with the strip rather than meshed twice."""
     monkeypatch.setattr(tol, "BAND_GAP", 0.5)
     domain = core.Domain(curves=[*_strip_curves(), _circle(2.1)]).validated()
-    with caplog.at_level(logging.INFO, logger="core.pipeline"):
-        mesh = core.quad_mesh(domain, size=0.1, quality=quality)
+    with caplog.at_level(logging.INFO, logger="core"):
+        mesh = core.quad_mesh(domain, size=0.1, quality=quality, **BANDS)
     assert_valid_mesh(mesh, domain)
     assert "two cell sizes" in caplog.text
     assert mesh.size < 0.1
@@ -229,11 +222,11 @@ def test_random_narrow_places_refine_in_zones(radius, gap, direction, size):
         curves=[_circle(0.0), (centre + radius * np.column_stack([np.cos(T), np.sin(T)]))[::-1]]
     ).validated()
     zoned = core.quad_mesh(domain, size=size)
-    if zoned.stats["refinements"] == 0:
-        return  # the gap is resolved at this size
     assert_valid_mesh(zoned, domain)
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(pipeline, "ZONE_REASONS", ())
-        whole = core.quad_mesh(domain, size=size)
+    if zoned.stats["refinements"] == 0:
+        # Unrefined only where the strip is about as wide as the chords must keep apart.
+        assert gap >= 0.5 * tol.MIN_CHORD_GAP * size, (gap, size)
+        return
+    whole = core.quad_mesh(domain, size=size, **BANDS)
     assert zoned.n_quads <= whole.n_quads
     _assert_no_worse_than_bands(zoned, whole)

@@ -1,4 +1,5 @@
-"""The two-refinement templates as data (paper 2.4, notes D): each entry checked on its own."""
+"""The two-refinement templates as data (paper 2.4, docs/design.md section 0): each entry
+checked on its own."""
 
 from __future__ import annotations
 
@@ -40,9 +41,30 @@ def test_template_uses_exactly_the_split_sides(bits):
         assert (node in used) == bool(bits & bit)
 
 
+#: The square's sides as local nodes (start corner, midpoint, end corner), counter-clockwise.
+SIDES = {S_BIT: (0, 4, 1), E_BIT: (1, 5, 2), N_BIT: (2, 6, 3), W_BIT: (3, 7, 0)}
+
+
 @pytest.mark.parametrize("bits", sorted(TEMPLATES))
 def test_template_is_conforming_inside(bits):
+    """Inside the square every edge is shared by two quads, once each way; the edges used once
+    are exactly the square's sides, split at the midpoint of each split side; and no node lies
+    inside another quad's edge (no hanging node)."""
     q = np.asarray(TEMPLATES[bits])
-    e = np.sort(np.stack([q, np.roll(q, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
-    _, cnt = np.unique(e, axis=0, return_counts=True)
-    assert cnt.max() <= 2
+    directed = {(int(a), int(b)) for a, b in zip(q.ravel(), np.roll(q, -1, axis=1).ravel())}
+    assert len(directed) == 4 * len(q), "a directed edge is used twice"
+    once = {e for e in directed if e[::-1] not in directed}
+    expected = set()
+    for bit, (a, m, b) in SIDES.items():
+        expected |= {(a, m), (m, b)} if bits & bit else {(a, b)}
+    assert once == expected
+    xy = NODE_OFFSET.astype(float) / 2.0
+    used = np.unique(q)
+    for a, b in directed:
+        pa, pb = xy[a], xy[b]
+        for v in used:
+            if v in (a, b):
+                continue
+            t = np.dot(xy[v] - pa, pb - pa) / np.dot(pb - pa, pb - pa)
+            off = np.cross(pb - pa, xy[v] - pa)
+            assert not (0 < t < 1 and abs(off) < 1e-12), f"node {v} hangs on edge {a}-{b}"

@@ -1,0 +1,216 @@
+"""The domain's curves as the stages see them: the arrangement's chains as flat arrays.
+
+Built once per ``quad_mesh`` call from the validated domain (``domain.py``, its arrangement of
+noded chains). Every stage reads segments (repelling, cutting), vertices with their turning
+angles (which vertices are *kept* exactly as mesh vertices, paper 2.3.1), and the *guides*
+through kept vertices and isolated points that keep cell sides clear of them (paper 2.2).
+
+A chain is a piece of curve between junctions, or a whole loop; closed chains wrap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import tolerances as tol
+from .domain import ValidDomain
+from .geometry import cross2
+
+
+@dataclass(frozen=True)
+class Curves:
+    """The chains of the arrangement as flat arrays, built once per domain.
+
+    Segments: ``starts``, ``ends (m, 2)``, ``chain (m,)`` in curve order. Vertices: ``xy (V, 2)``,
+    ``vchain (V,)``, ``param (V,)`` (segment index of the vertex: chain's first segment + local
+    index), ``turn (V,)`` turning angle in degrees (``inf`` at the ends of open chains, which
+    are junctions), ``junction (V,)`` an id shared by coincident chain ends (else −1), ``tip
+    (V,)`` the chain ends no other chain end meets (the free ends of hanging curves), ``on_point
+    (V,)`` the input points that lie on the curve (kept exactly), ``prev``/``next (V, 2)`` the neighbouring vertices
+    (an open end uses its only neighbour).
+    """
+
+    starts: np.ndarray
+    ends: np.ndarray
+    chain: np.ndarray
+    closed: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    xy: np.ndarray
+    vchain: np.ndarray
+    param: np.ndarray
+    turn: np.ndarray
+    junction: np.ndarray
+    tip: np.ndarray
+    on_point: np.ndarray
+    prev: np.ndarray
+    next: np.ndarray
+
+    @classmethod
+    def of(cls, dom: ValidDomain) -> Curves:
+        arr = dom.arrangement
+        starts, ends, chain = dom.segments()
+        first_seg = np.searchsorted(chain, np.arange(len(arr.chains)))
+        xy, vchain, param, turn, prev, nxt, is_end = [], [], [], [], [], [], []
+        for i, (c, closed) in enumerate(zip(arr.chains, arr.closed)):
+            n = len(c)
+            p_prev = np.roll(c, 1, axis=0)
+            p_next = np.roll(c, -1, axis=0)
+            ends_ = np.zeros(n, bool)
+            if not closed:
+                p_prev[0], p_next[-1] = c[1], c[-2]
+                ends_[[0, -1]] = True
+            din, dout = c - p_prev, p_next - c
+            if not closed:
+                din[0], dout[-1] = dout[0], din[-1]
+            t = np.degrees(np.abs(np.arctan2(cross2(din, dout), np.einsum("ij,ij->i", din, dout))))
+            t[ends_] = np.inf
+            xy.append(c)
+            vchain.append(np.full(n, i))
+            param.append(first_seg[i] + np.arange(n, dtype=np.float64))
+            turn.append(t)
+            prev.append(p_prev)
+            nxt.append(p_next)
+            is_end.append(ends_)
+        xy = np.concatenate(xy)
+        is_end = np.concatenate(is_end)
+        junction = np.full(len(xy), -1, np.int64)
+        tip = np.zeros(len(xy), bool)
+        if is_end.any():
+            _, jid, degree = np.unique(xy[is_end], axis=0, return_inverse=True, return_counts=True)
+            junction[is_end] = jid.ravel()
+            tip[is_end] = degree[jid.ravel()] == 1
+        on_point = np.zeros(len(xy), bool)
+        if len(dom.kept):
+            on_point = np.isin(xy[:, 0] + 1j * xy[:, 1], dom.kept[:, 0] + 1j * dom.kept[:, 1])
+        return cls(
+            starts,
+            ends,
+            chain,
+            arr.closed,
+            arr.left,
+            arr.right,
+            xy,
+            np.concatenate(vchain),
+            np.concatenate(param),
+            np.concatenate(turn),
+            junction,
+            tip,
+            on_point,
+            np.concatenate(prev),
+            np.concatenate(nxt),
+        )
+
+    def first_segment(self) -> np.ndarray:
+        """``(n_chains,)``: the index of each chain's first segment."""
+        return np.searchsorted(self.chain, np.arange(len(self.closed)))
+
+    def segment_counts(self) -> np.ndarray:
+        """``(n_chains,)``: how many segments each chain has."""
+        return np.bincount(self.chain, minlength=len(self.closed))
+
+    def first_vertex(self) -> np.ndarray:
+        """``(n_chains,)``: the index of each chain's first vertex."""
+        return np.searchsorted(self.vchain, np.arange(len(self.closed)))
+
+    def kept(self, sharp_angle: float, s: float) -> np.ndarray:
+        """``(V,) bool``: the vertices kept as mesh vertices at cell size ``s``.
+
+        Junctions always; a vertex turning by more than ``sharp_angle`` unless another sharp
+        vertex of its chain within ``KEPT_MERGE`` × s turns more (a corner sampled as two or
+        three kinks a thousandth of a cell apart is one corner at this scale), so the chords
+        pass the dropped ones within a fraction of the cell.
+        """
+        sharp = (self.turn > sharp_angle) | self.on_point
+        keep = sharp.copy()
+        idx = np.flatnonzero(sharp)  # sorted by chain, then along it
+        if len(idx) < 2:
+            return keep
+        # Arc length of every vertex along its chain, and each chain's total length (closed
+        # chains include the closing segment).
+        step = np.zeros(len(self.xy))
+        same = self.vchain[1:] == self.vchain[:-1]
+        step[1:] = np.where(same, np.linalg.norm(np.diff(self.xy, axis=0), axis=1), 0.0)
+        arc = np.cumsum(step)
+        first_v = self.first_vertex()
+        arc -= arc[first_v[self.vchain]]
+        last_v = np.r_[first_v[1:], len(self.xy)] - 1
+        closing = np.linalg.norm(self.xy[last_v] - self.xy[first_v], axis=1)
+        total = arc[last_v] + np.where(self.closed, closing, np.inf)
+        ch = self.vchain[idx]
+        nxt = np.r_[idx[1:], -1]
+        last_in_chain = np.r_[ch[1:] != ch[:-1], True]
+        first_in_chain = np.r_[True, ch[1:] != ch[:-1]]
+        wrap_to = idx[first_in_chain][np.cumsum(first_in_chain) - 1]
+        gap = np.where(
+            last_in_chain,
+            arc[wrap_to] + total[ch] - arc[idx],
+            arc[np.maximum(nxt, 0)] - arc[idx],
+        )
+        new_run = gap >= tol.KEPT_MERGE * s  # the gap after each sharp vertex
+        # Run number within the chain: how many run breaks come before each sharp vertex.
+        before = np.r_[0, np.cumsum(new_run)[:-1]]
+        run = before - before[first_in_chain][np.cumsum(first_in_chain) - 1]
+        # On a closed chain whose last gap is short, the last run continues into the first.
+        chain_last = np.flatnonzero(last_in_chain)
+        wraps = ~new_run[chain_last] & self.closed[ch[chain_last]]
+        last_run = np.full(len(self.closed), -1)
+        last_run[ch[chain_last[wraps]]] = run[chain_last[wraps]]
+        run = np.where(run == last_run[ch], 0, run)
+        order = np.lexsort((-self.turn[idx], run, ch))
+        head = np.ones(len(order), bool)
+        head[1:] = (run[order][1:] != run[order][:-1]) | (ch[order][1:] != ch[order][:-1])
+        drop = np.ones(len(idx), bool)
+        drop[order[head]] = False
+        drop &= (self.junction[idx] < 0) & ~self.on_point[idx]  # junctions stay
+        keep[idx[drop]] = False
+        return keep
+
+    def guides(self, kept: np.ndarray, s: float, delta: float):
+        """Horizontal and vertical segments of half-length s through every kept vertex, and the
+        distance corners keep from them: δ, or ``STAR_CLEARANCE`` × s at a free end (``repel``).
+
+        Each is oriented so that its right side points away from the bisector of the vertex's
+        left wedge: the side a corner exactly on the guide moves to.
+        """
+        idx = np.flatnonzero(kept)
+        if len(idx) == 0:
+            z = np.zeros((0, 2))
+            return z, z, np.zeros(0)
+        v = self.xy[idx]
+        din = v - self.prev[idx]
+        dout = self.next[idx] - v
+        din /= np.linalg.norm(din, axis=1, keepdims=True)
+        dout /= np.linalg.norm(dout, axis=1, keepdims=True)
+        bis = dout - din
+        left_turn = cross2(din, dout) > 0
+        bis = np.where(left_turn[:, None], bis, -bis)
+        # At a hanging curve's free end (prev = next, its only neighbour) the corners on a guide
+        # move to the side away from the curve, as the curve's own repelling moves those it
+        # spans: the two never push one side's corners apart.
+        tip = self.tip[idx]
+        bis[tip] = dout[tip]
+        ex, ey = np.array([s, 0.0]), np.array([0.0, s])
+        # Horizontal guide: going +x its right is -y; vertical: going +y its right is +x.
+        hx = np.where((bis[:, 1] >= 0)[:, None], 1.0, -1.0)
+        vy = np.where((bis[:, 0] >= 0)[:, None], -1.0, 1.0)
+        reach = np.where(tip, tol.STAR_CLEARANCE * s, delta * s)
+        return (
+            np.concatenate([v - hx * ex, v - vy * ey]),
+            np.concatenate([v + hx * ex, v + vy * ey]),
+            np.concatenate([reach, reach]),
+        )
+
+
+def point_guides(points: np.ndarray, s: float):
+    """Horizontal and vertical guides of half-length s through isolated points, kept at
+    ``STAR_CLEARANCE`` × s (see ``Curves.guides``; a point has no wedge, so which side a
+    corner on a guide takes is arbitrary)."""
+    ex, ey = np.array([s, 0.0]), np.array([0.0, s])
+    return (
+        np.concatenate([points - ex, points - ey]),
+        np.concatenate([points + ex, points + ey]),
+        np.full(2 * len(points), tol.STAR_CLEARANCE * s),
+    )

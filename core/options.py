@@ -1,0 +1,122 @@
+"""The options of one ``quad_mesh`` call, checked once, and the estimate that guards the work.
+
+``Settings`` holds every option a stage reads; ``Settings.checked`` refuses bad values with a
+message that says what is allowed. ``estimated_quads`` is the generous estimate that
+``max_elements`` is compared with before any work, and before every refinement round.
+``StageTimer`` times the stages and reports progress (and lets the caller cancel).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import tolerances as tol
+from .domain import ValidDomain
+from .errors import Cancelled, InvalidOptionError, TooManyElementsError
+
+#: Values of ``Settings.refinement``: "auto" refines a zone around a narrow place where that
+#: pays off, else the band of curves there; "bands" always refines whole bands (what zones are
+#: measured against).
+REFINEMENTS = ("auto", "bands")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Every option of a ``quad_mesh`` call (its docstring says what each means)."""
+
+    size: float
+    repel: str
+    delta: float
+    grading: int
+    sharp_angle: float
+    quality: str
+    refinement: str
+    min_size: float
+    max_elements: int
+
+    @classmethod
+    def checked(cls, dom: ValidDomain, size: float | None, **options) -> Settings:
+        """The settings for meshing ``dom``: defaults filled in (``size`` extent / 40,
+        ``min_size`` size / 64), every value checked, the estimate within ``max_elements``."""
+        size = dom.extent / 40.0 if size is None else size
+        _check_options(dom, size, options)
+        min_size = options["min_size"]
+        settings = cls(
+            size=float(size),
+            **{**options, "min_size": size / 64.0 if min_size is None else min_size},
+        )
+        estimate = estimated_quads(dom, size)
+        if estimate > settings.max_elements:
+            raise TooManyElementsError(
+                f"size {size:.6g} would give about {estimate:,.0f} quads, more than max_elements="
+                f"{settings.max_elements:,}; use a size of at least "
+                f"{size * math.sqrt(estimate / settings.max_elements):.6g} or raise max_elements"
+            )
+        return settings
+
+
+def _check_options(dom: ValidDomain, size, options: dict) -> None:
+    if not (isinstance(size, (int, float)) and math.isfinite(size) and size > 0):
+        raise InvalidOptionError(f"size must be a positive number, got {size!r}")
+    if dom.extent / size > tol.MAX_EXTENT_OVER_SIZE:
+        raise InvalidOptionError(
+            f"size {size:.6g} is absurdly small for a domain of extent {dom.extent:.6g} "
+            f"(ratio {dom.extent / size:.3g} > {tol.MAX_EXTENT_OVER_SIZE:.3g}); use a larger size"
+        )
+    repel, delta, grading = options["repel"], options["delta"], options["grading"]
+    sharp_angle, min_size = options["sharp_angle"], options["min_size"]
+    if repel not in ("grid", "normal"):
+        raise InvalidOptionError(f'repel must be "grid" or "normal", got {repel!r}')
+    if not 0.05 <= delta <= 0.4:
+        raise InvalidOptionError(f"delta must be in [0.05, 0.4] (× size), got {delta!r}")
+    if not (isinstance(grading, (int, np.integer)) and grading >= 1):
+        raise InvalidOptionError(f"grading must be an integer >= 1, got {grading!r}")
+    if not 0.0 < sharp_angle < 180.0:
+        raise InvalidOptionError(f"sharp_angle must be in (0, 180) degrees, got {sharp_angle!r}")
+    if min_size is not None and not (0 < min_size <= size):
+        raise InvalidOptionError(f"min_size must be in (0, size], got {min_size!r}")
+    if options["max_elements"] < 1:
+        raise InvalidOptionError(f"max_elements must be positive, got {options['max_elements']!r}")
+    if options["quality"] not in ("paper", "tilt"):
+        raise InvalidOptionError(f'quality must be "paper" or "tilt", got {options["quality"]!r}')
+    if options["refinement"] not in REFINEMENTS:
+        raise InvalidOptionError(
+            f'refinement must be "auto" or "bands", got {options["refinement"]!r}'
+        )
+
+
+def estimated_quads(dom: ValidDomain, size: float, refined_length: float | None = None) -> float:
+    """A generous estimate of the quad count, from the curves' length and the enclosed area.
+
+    A boundary cell (length / size) carries its own subdivided quads, about two template
+    cells beside it and the graded rings behind (a count growing with the log of area /
+    (length × size)); 16 per cell and a generous log term stay above every mesh the core makes
+    (docs/design.md section 10). ``refined_length`` is the sum of
+    each curve's length times 2**(its halvings of ``size``), when refinement is local.
+    """
+    length = dom.perimeter if refined_length is None else refined_length
+    per_length = length / size
+    depth = math.log2(1.0 + dom.area / max(dom.perimeter * size, 1e-300))
+    return 16.0 * per_length * (1.0 + 0.1 * depth)
+
+
+class StageTimer:
+    """Seconds per stage (``stats["t_<stage>"]``, summed over refinement rounds), and the
+    caller's ``progress(stage, fraction)``, which may return ``False`` to cancel."""
+
+    def __init__(self, progress: Callable[[str, float], bool | None] | None):
+        self.stats: dict = {}
+        self.t = time.perf_counter()
+        self.progress = progress
+
+    def lap(self, name: str, fraction: float) -> None:
+        now = time.perf_counter()
+        self.stats["t_" + name] = self.stats.get("t_" + name, 0.0) + now - self.t
+        self.t = now
+        if self.progress is not None and self.progress(name, fraction) is False:
+            raise Cancelled(f"meshing was cancelled during the {name} stage")
