@@ -26,7 +26,8 @@ from .core.quality import min_angles
 
 SUPPORTED = {"CURVE", "FONT", "MESH"}
 
-#: Where Blender keeps UV seams: ".uv_seam" up to 4.x, "uv_seam" from 5.0 (BLENDER_NOTES.md).
+#: Where Blender keeps UV seams: ".uv_seam" up to 4.x, "uv_seam" from 5.0 (checked on the bpy
+#: wheels of both).
 SEAM_ATTRIBUTE = "uv_seam" if bpy.app.version >= (5, 0, 0) else ".uv_seam"
 
 #: Marks an edge of a net with junctions in the (points, closed) pairs the readers return.

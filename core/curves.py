@@ -11,12 +11,25 @@ A chain is a piece of curve between junctions, or a whole loop; closed chains wr
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from . import tolerances as tol
 from .domain import ValidDomain
 from .geometry import cross2
+
+
+class Guides(NamedTuple):
+    """Axis-aligned segments ``starts → ends`` ``(g, 2)`` that lattice corners keep ``reach
+    (g,)`` from (``repel.repel``); a corner exactly on one moves to its right."""
+
+    starts: np.ndarray
+    ends: np.ndarray
+    reach: np.ndarray
+
+    def plus(self, other: Guides) -> Guides:
+        return Guides(*(np.concatenate([a, b]) for a, b in zip(self, other)))
 
 
 @dataclass(frozen=True)
@@ -168,7 +181,7 @@ class Curves:
         keep[idx[drop]] = False
         return keep
 
-    def guides(self, kept: np.ndarray, s: float, delta: float):
+    def guides(self, kept: np.ndarray, s: float, delta: float) -> Guides:
         """Horizontal and vertical segments of half-length s through every kept vertex, and the
         distance corners keep from them: δ, or ``STAR_CLEARANCE`` × s at a free end (``repel``).
 
@@ -178,7 +191,7 @@ class Curves:
         idx = np.flatnonzero(kept)
         if len(idx) == 0:
             z = np.zeros((0, 2))
-            return z, z, np.zeros(0)
+            return Guides(z, z, np.zeros(0))
         v = self.xy[idx]
         din = v - self.prev[idx]
         dout = self.next[idx] - v
@@ -197,19 +210,19 @@ class Curves:
         hx = np.where((bis[:, 1] >= 0)[:, None], 1.0, -1.0)
         vy = np.where((bis[:, 0] >= 0)[:, None], -1.0, 1.0)
         reach = np.where(tip, tol.STAR_CLEARANCE * s, delta * s)
-        return (
+        return Guides(
             np.concatenate([v - hx * ex, v - vy * ey]),
             np.concatenate([v + hx * ex, v + vy * ey]),
             np.concatenate([reach, reach]),
         )
 
 
-def point_guides(points: np.ndarray, s: float):
+def point_guides(points: np.ndarray, s: float) -> Guides:
     """Horizontal and vertical guides of half-length s through isolated points, kept at
     ``STAR_CLEARANCE`` × s (see ``Curves.guides``; a point has no wedge, so which side a
     corner on a guide takes is arbitrary)."""
     ex, ey = np.array([s, 0.0]), np.array([0.0, s])
-    return (
+    return Guides(
         np.concatenate([points - ex, points - ey]),
         np.concatenate([points + ex, points + ey]),
         np.full(2 * len(points), tol.STAR_CLEARANCE * s),

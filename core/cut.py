@@ -25,7 +25,7 @@ two end nodes — so midpoint subdivision keyed by those nodes is conforming.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import shapely
@@ -41,6 +41,9 @@ from .keys import NONGRID, KeyTable, cell_keys, corner_cells, grid_key
 from .nodes import NO_CELL, NodeWalk, chain_nodes, locate, walk
 from .quadtree import Grid
 from .spokes import Spokes, Stars, spokes
+
+if TYPE_CHECKING:
+    from .zones import CutZone
 
 
 @dataclass(frozen=True)
@@ -114,7 +117,7 @@ def cut(
     points: np.ndarray | None = None,
     chains: np.ndarray | None = None,
     pre: SideCrossings | None = None,
-    zone=None,
+    zone: CutZone | None = None,
 ) -> Polygons:
     """Cut the cells ``cells (k, 2)`` near the curves; see the module docstring.
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, replace
-from typing import NamedTuple, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 import shapely
@@ -29,7 +29,7 @@ import shapely
 from . import tolerances as tol
 from .conflicts import Attempt, Conflict, Reason
 from .crossings import side_crossings
-from .curves import Curves, point_guides
+from .curves import Curves, Guides, point_guides
 from .cut import Polygons, cut
 from .domain import ValidDomain
 from .geometry import corner_deviations
@@ -48,6 +48,9 @@ from .quadtree import Grid
 from .repel import Repelled, clear_kept, curve_clearance
 from .repel import repel as repel_corners
 from .tilt import paper_bound_preview, tilt_rounds
+
+if TYPE_CHECKING:
+    from .zones import CutZone
 
 #: How many times a cut whose chords pass too close to cell corners is retried at the same size,
 #: with those chords added to the repelling geometry, before the size is halved.
@@ -109,7 +112,7 @@ class LevelPart:
     chains: np.ndarray
     tips: np.ndarray
     preview_chains: np.ndarray | None
-    zone: object | None
+    zone: CutZone | None
 
 
 class Scope(Protocol):
@@ -130,7 +133,7 @@ class LevelCut:
     polys: Polygons
     moved: Repelled
     centres: np.ndarray | None
-    zone: object | None
+    zone: CutZone | None
 
 
 @dataclass(frozen=True)
@@ -143,7 +146,7 @@ class _Corners:
     pin_keys: np.ndarray
     pin_xy: np.ndarray
     free_points: np.ndarray
-    guides: tuple[np.ndarray, np.ndarray, np.ndarray]
+    guides: Guides
     kept_xy: np.ndarray
 
 
@@ -284,7 +287,7 @@ def _corners(job: MeshJob, grid: Grid, part: LevelPart, scope: Scope, d: int):
     curves = job.curves
     guides = curves.guides(part.kept, s, job.settings.delta)
     if len(free):
-        guides = tuple(np.concatenate([g, pg]) for g, pg in zip(guides, point_guides(free, s)))
+        guides = guides.plus(point_guides(free, s))
     kept_xy = np.concatenate([curves.xy[part.kept], free])
     keys = cell_corner_keys(part.cells)
     return Attempt.made(_Corners(keys, pin_keys, pin_xy, free, guides, kept_xy))
@@ -325,17 +328,13 @@ def _repel_and_cut(job, grid, part, corners: _Corners, cutter: LevelCutter, bloc
             break
         # Chords across a bend came too close to corners: repel from those chords as well.
         retry = polys.retry_segments
-        guides = (
-            np.concatenate([guides[0], retry[:, 0]]),
-            np.concatenate([guides[1], retry[:, 1]]),
-            np.concatenate([guides[2], np.full(len(retry), delta * s)]),
-        )
+        guides = guides.plus(Guides(retry[:, 0], retry[:, 1], np.full(len(retry), delta * s)))
     if polys.conflicts:
         return Attempt.failed(*polys.conflicts)
     return Attempt.made((polys, moved, kept))
 
 
-def _repelled(job: MeshJob, grid: Grid, part: LevelPart, corners: _Corners, guides):
+def _repelled(job: MeshJob, grid: Grid, part: LevelPart, corners: _Corners, guides: Guides):
     """The corners repelled (paper 2.2), the kept vertices' cells cleared, the pinned corners
     placed: ``(moved, kept)``, where ``kept`` drops the vertices that could not be cleared."""
     s, curves, delta = grid.size, job.curves, job.settings.delta

@@ -24,6 +24,7 @@ before.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -32,6 +33,9 @@ from . import tolerances as tol
 from .geometry import closest_on_segments, points_near_segments
 from .keys import KeyTable, cell_keys, pack, unpack
 from .quadtree import Grid
+
+if TYPE_CHECKING:
+    from .curves import Guides
 
 
 @dataclass(frozen=True)
@@ -82,13 +86,13 @@ def repel(
     size: float,
     strategy: str = "grid",
     delta: float = tol.DELTA,
-    guides: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    guides: Guides | None = None,
     kept: np.ndarray | None = None,
     tips: np.ndarray | None = None,
 ) -> Repelled:
     """Repel the candidate corners ``xy (k, 2)`` (lattice ``keys (k,)``) from the segments.
 
-    ``guides`` are extra axis-aligned segments ``(starts, ends, reach)`` through the sharp
+    ``guides`` are extra axis-aligned segments ``(starts, ends, reach)`` through the kept
     vertices: corners closer than ``reach`` to one move grid-aligned to that distance (whatever
     the strategy), so that the cell sides around a kept vertex keep δ from it, and those
     around an isolated point or a hanging curve's tip keep ``STAR_CLEARANCE`` × s. A guide's right side is the side a corner exactly on it

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, fields
+from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
@@ -31,6 +32,10 @@ from .conflicts import Attempt, Conflict, Reason
 from .geometry import deviation, unsigned_angle
 from .halfedges import UNKNOWN, Diagonals
 from .keys import NONGRID, KeyTable, cell_keys, grid_key
+
+if TYPE_CHECKING:
+    from .crossings import SideCrossings
+    from .nodes import ChainNodes
 
 
 @dataclass(frozen=True)
@@ -105,7 +110,9 @@ class _Candidates:
     cell_corners: np.ndarray
 
 
-def spokes(stars: Stars, chords: Chords, crossed, sides, key_base: int) -> Attempt[Spokes]:
+def spokes(
+    stars: Stars, chords: Chords, crossed: ChainNodes, sides: SideCrossings, key_base: int
+) -> Attempt[Spokes]:
     """The spokes of every star (module docstring). ``crossed`` are the crossings (nodes with
     ``side``, ``t``, ``xy``) and ``sides`` the cut's step 1 (``crossings.SideCrossings``);
     new keys start at ``key_base``."""

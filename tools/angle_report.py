@@ -8,7 +8,7 @@
    with numpy here so that any count can be run): how many have every angle in [45°, 135°],
    at cell sizes up to R_min / 2 (the guarantee's precondition) and up to R_min (beyond it).
 3. The same domains with the paper variant: how many keep every corner at a crossing within
-   notes E's bound [26.57°, 153.43°].
+   the cut-corner bound [26.57°, 153.43°].
 """
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ Gmsh modes (all ending in quads only):
 * ``quasi-structured``: Gmsh's quasi-structured quad algorithm (Reberol et al. 2021)
 
 QuadMesh runs twice: ``quadmesh`` (the paper's algorithm, the default) and ``quadmesh-tilt``
-(``quality="tilt"``, ALGORITHM_NOTES.md E).
+(``quality="tilt"``, docs/design.md section 9).
 
 Gmsh gets the domain as straight segments through points resampled along the outline at its
 element size, so both tools see the same boundary resolution.

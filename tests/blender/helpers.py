@@ -74,3 +74,28 @@ def face_regions(ob) -> np.ndarray:
     regions = np.empty(len(ob.data.polygons), np.int32)
     ob.data.attributes["quadmesh_region"].data.foreach_get("value", regions)
     return regions
+
+
+def boundary_loops(ob) -> int:
+    """How many closed loops the edges used by one face of ``ob``'s mesh form."""
+    sizes, _, corners = faces_and_world_positions(ob)
+    start = np.cumsum(sizes) - sizes
+    nxt = np.arange(len(corners)) + 1
+    nxt[start + sizes - 1] = start
+    edges = np.sort(np.column_stack([corners, corners[nxt]]), axis=1)
+    uniq, count = np.unique(edges, axis=0, return_counts=True)
+    single = uniq[count == 1]
+    parent = np.arange(len(ob.data.vertices))
+    for a, b in single:  # union-find over the few boundary edges
+        ra, rb = a, b
+        while parent[ra] != ra:
+            ra = parent[ra]
+        while parent[rb] != rb:
+            rb = parent[rb]
+        parent[max(ra, rb)] = min(ra, rb)
+    roots = set()
+    for v in np.unique(single):
+        while parent[v] != v:
+            v = parent[v]
+        roots.add(int(v))
+    return len(roots)

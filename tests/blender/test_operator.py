@@ -10,7 +10,13 @@ import numpy as np
 import pytest
 
 from .conftest import MODULE, USER, bpy
-from .helpers import assert_has_vertices, face_regions, quad_angles_and_area, snapshot
+from .helpers import (
+    assert_has_vertices,
+    boundary_loops,
+    face_regions,
+    quad_angles_and_area,
+    snapshot,
+)
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 
@@ -31,14 +37,20 @@ def select_only(*objects):
     bpy.context.view_layer.objects.active = objects[-1]
 
 
-def expected(ob, size):
-    """The quads and angles the core gives for this object's outline: the written mesh must
-    carry the same element count, and the angle range read back must match."""
+def outline_of(ob):
     bridge = importlib.import_module(MODULE + ".bridge")
+    return bridge.read_outline(ob, bpy.context.evaluated_depsgraph_get())
+
+
+def expected(ob, size):
+    """The quads and angles the core gives for this object's outline (``size`` None: the
+    automatic size): the written mesh must carry the same element count, and the angle range
+    read back must match."""
     core = vendored()
-    outline = bridge.read_outline(ob, bpy.context.evaluated_depsgraph_get())
-    size = float(np.float32(size))  # Blender keeps float properties in single precision
-    mesh = core.quad_mesh(outline.domain, size / outline.scale, quality="tilt")
+    outline = outline_of(ob)
+    if size is not None:
+        size = float(np.float32(size)) / outline.scale  # Blender keeps floats in single precision
+    mesh = core.quad_mesh(outline.domain, size, quality="tilt")
     return mesh, core.quality(mesh)
 
 
@@ -94,9 +106,11 @@ def test_text_with_holes(scene):
     ang, area = quad_angles_and_area(new)
     assert len(new.data.polygons) == mesh.n_quads > 1000
     assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
+    assert ang.max() == pytest.approx(q["theta_max"], abs=0.01)
     # "Q", "a", "d", "e", "&" and "8" have counters: the fill has holes, so its boundary has
-    # more loops than there are characters.
-    assert len(mesh.boundary_edges) > 0 and area > 0
+    # more loops than there are characters — as many as the glyph outlines have.
+    loops = len(outline_of(text).domain.validated().loops)
+    assert boundary_loops(new) == loops > len(text.data.body.replace(" ", ""))
 
 
 def test_imported_svg(scene):
@@ -106,11 +120,19 @@ def test_imported_svg(scene):
     assert curves, "the SVG importer made no curves"
     select_only(*curves)
     assert fill() == {"FINISHED"}
-    made = [ob for ob in bpy.context.scene.objects if ob.name.endswith("_quads")]
+    made = {ob.name: ob for ob in bpy.context.scene.objects if ob.name.endswith("_quads")}
     assert len(made) == len(curves)
-    for ob in made:
+    for curve in curves:
+        # What the user sees is what the core makes of Blender's import: the same quads and
+        # angles, and the outline's area (the fill's automatic size, as the operator picks it).
+        ob = made[curve.name + "_quads"]
+        mesh, q = expected(curve, None)
         ang, area = quad_angles_and_area(ob)
-        assert area > 0 and ang.min() > 1.0 and ang.max() < 179.0
+        assert len(ob.data.polygons) == mesh.n_quads > 100
+        assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
+        assert ang.max() == pytest.approx(q["theta_max"], abs=0.01)
+        assert boundary_loops(ob) == len(outline_of(curve).domain.validated().loops)
+        assert area > 0
 
 
 def test_edge_loop_mesh(scene):

@@ -187,7 +187,7 @@ def crossing_corner_angles(mesh: QuadMesh, domain: ValidDomain, nodes: np.ndarra
     ``nodes`` are the boundary nodes from ``assert_valid_mesh``; those at input vertices are
     kept corners (they keep their input angle), the others crossings. A crossing closer than
     ``KEPT_BLOCK_REACH`` cells of the largest size to a sharp corner or a point
-    (``sharp_corners``) is left out: notes E's analysis is about a curve crossing a side, not
+    (``sharp_corners``) is left out: the cut-corner analysis is about a curve crossing a side, not
     about the spokes there."""
     V = mesh.vertices
     inputs = np.concatenate([np.asarray(c) for c in domain.arrangement.chains])

@@ -82,7 +82,7 @@ def test_every_angle_is_within_45_135_on_random_smooth_domains(case):
     assert ang.max() <= 135.0 + 1e-9, f"θmax {ang.max():.3f}° at size {s:.4g}"
 
 
-#: Notes E's cut-corner bound for the paper's variant: arctan(2δ/s) and its supplement.
+#: The cut-corner bound for the paper's variant (docs/design.md section 0): arctan(2δ/s) and its supplement.
 CUT_BOUND = math.degrees(math.atan(2.0 * tol.DELTA))
 
 
@@ -90,7 +90,7 @@ CUT_BOUND = math.degrees(math.atan(2.0 * tol.DELTA))
 @settings(
     max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
-def test_paper_variant_cut_corners_meet_the_notes_e_bound_on_random_smooth_domains(case):
+def test_paper_variant_cut_corners_meet_the_cut_corner_bound_on_random_smooth_domains(case):
     """quality="paper": every quad corner at a crossing of a curve and a cell side is within
     [arctan(2δ/s), 180° − arctan(2δ/s)] = [26.57°, 153.43°], the bound of the paper's own
     analysis for a straight curve, also where the chords of a curved one turn from it."""

@@ -92,9 +92,9 @@ def test_segment_soups_inside_a_polygon(outline, soup, points, fill, size, quali
 @settings(
     max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
-def test_paper_cut_corners_away_from_kept_corners_meet_the_notes_e_bound(polys, size):
+def test_paper_cut_corners_away_from_kept_corners_meet_the_cut_corner_bound(polys, size):
     """quality="paper" on random polygons: outside the blocks of cells that kept corners split,
-    every quad corner where a curve crosses a cell side is within notes E's bound."""
+    every quad corner where a curve crosses a cell side is within the cut-corner bound."""
     try:
         valid = core.Domain(curves=polys).validated("union")
         mesh = core.quad_mesh(valid, size=size, max_elements=MAX_ELEMENTS)
@@ -104,3 +104,50 @@ def test_paper_cut_corners_away_from_kept_corners_meet_the_notes_e_bound(polys, 
     bound = math.degrees(math.atan(2.0 * tol.DELTA))
     if len(ang):
         assert ang.min() >= bound - 1e-9 and ang.max() <= 180.0 - bound + 1e-9
+
+
+#: At least this share of the seeded arrangements below must mesh (the rest may be refused
+#: with a QuadMeshError: degenerate input, or more than MAX_ELEMENTS quads). Today 36 of the 80
+#: mesh; 37 would need more than MAX_ELEMENTS quads (crossings a hair apart refine deeply) and
+#: 7 are degenerate.
+MESHED_FLOOR = 0.4
+
+
+def _seeded_arrangement(seed: int) -> tuple[core.Domain, str]:
+    """The generators above, drawn with a seed: 1–4 random polygons, or a polygon with a soup
+    of open polylines and points inside a square; coordinates on a lattice 40 % of the time."""
+    rng = np.random.default_rng(seed)
+
+    def pts(n):
+        xy = rng.random((n, 2))
+        lattice = rng.random(n) < 0.4
+        xy[lattice] = np.round(xy[lattice] * 8) / 8
+        return xy
+
+    fill = ("evenodd", "union")[seed % 2]
+    if seed % 4 < 2:
+        return core.Domain(
+            curves=[pts(int(rng.integers(3, 8))) for _ in range(rng.integers(1, 5))]
+        ), fill
+    square = np.array([[-0.25, -0.25], [1.25, -0.25], [1.25, 1.25], [-0.25, 1.25]])
+    soup = [Curve(pts(int(rng.integers(2, 5))), closed=False) for _ in range(rng.integers(1, 7))]
+    points = pts(int(rng.integers(0, 6)))
+    return core.Domain(curves=[square, pts(int(rng.integers(3, 8))), *soup], points=points), fill
+
+
+def test_most_fuzzed_arrangements_mesh():
+    """The fuzz tests pass on any QuadMeshError; this one asserts that refusals stay the
+    exception: of 80 seeded arrangements (both generators, both fills, both variants), at least
+    ``MESHED_FLOOR`` mesh, and each of those is valid."""
+    meshed = 0
+    for seed in range(80):
+        domain, fill = _seeded_arrangement(seed)
+        try:
+            valid = domain.validated(fill)
+            quality = ("paper", "tilt")[(seed // 2) % 2]
+            mesh = core.quad_mesh(valid, size=0.1, max_elements=MAX_ELEMENTS, quality=quality)
+        except QuadMeshError:
+            continue
+        assert_valid_mesh(mesh, valid)
+        meshed += 1
+    assert meshed >= MESHED_FLOOR * 80, f"only {meshed} of 80 meshed"

@@ -49,7 +49,7 @@ BANDS = {"refinement": "bands"}
 
 
 def _assert_paper_bounds(mesh):
-    """Every quad within the bounds its kind keeps without refinement (ALGORITHM_NOTES.md E,
+    """Every quad within the bounds its kind keeps without refinement (docs/design.md section 0,
     paper section 3.2): cut [26.57°, 153.43°], deformed [48.67°, 148.8°], template [45°, 135°],
     and the template pieces at a zone's border within the cut quads' bound
     (``tol.transition_bounds``, which the zones' borders are held to)."""
@@ -124,7 +124,7 @@ STRIP_SLACK = 1.0
 
 
 def _assert_no_worse_than_bands(zoned, whole):
-    """The template pieces at a zone's borders keep the cut quads' bound (notes E), and the
+    """The template pieces at a zone's borders keep the cut quads' bound (docs/design.md section 0), and the
     whole zone mesh is within the band mesh's range or that bound, whichever is wider, up to
     ``STRIP_SLACK``."""
     bound = math.degrees(math.atan(2.0 * tol.DELTA))

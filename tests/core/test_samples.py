@@ -65,11 +65,11 @@ def test_smooth_domains_meet_the_papers_deformed_bound(domains, meshes, name, i)
 
 
 @pytest.mark.parametrize("name,i", CASES)
-def test_cut_corners_meet_the_notes_e_bound(domains, meshes, name, i):
+def test_cut_corners_meet_the_cut_corner_bound(domains, meshes, name, i):
     """Where a curve crosses a cell side, the quads' corners are within [arctan(2δ/s),
-    180° − arctan(2δ/s)] = [26.57°, 153.43°] (ALGORITHM_NOTES.md E), also where the chord
+    180° − arctan(2δ/s)] = [26.57°, 153.43°] (docs/design.md section 0), also where the chord
     turns from the curve inside a curved cell (the paper variant tilts those sides just past
-    the bound, pipeline._paper_bound_preview; before it: 22.2° on the lake, 25.1° on the
+    the bound, tilt.paper_bound_preview; before it: 22.2° on the lake, 25.1° on the
     flower). The blocks of cells that sharp corners split are left out (their spokes set the
     angles there; the star's coarsest mesh is all such blocks)."""
     mesh = meshes(name, i)
@@ -89,7 +89,7 @@ LAKE_TILT_BOUND = (36.0, 141.0)
 
 @pytest.mark.parametrize("name,i", [(n, i) for n in SMOOTH for i in range(3)])
 def test_tilt_variant_is_valid_and_within_45_135(domains, meshes, name, i):
-    """quality="tilt" (ALGORITHM_NOTES.md E, docs/angle-bound.md) keeps every invariant and puts
+    """quality="tilt" (docs/design.md section 0, docs/angle-bound.md) keeps every invariant and puts
     every angle of every smooth sample in [45°, 135°], at all three sizes; on the lake it stays
     within its measured bound and never worse than the paper's variant."""
     d = domains[name]
