@@ -43,6 +43,13 @@ def _parser() -> argparse.ArgumentParser:
         help="tilt: every angle in [45°, 135°] on smooth curves (docs/angle-bound.md), "
         "about 2x slower",
     )
+    m.add_argument(
+        "--refinement",
+        choices=["auto", "bands"],
+        default="auto",
+        help="where the curves need finer cells: a zone around a narrow place where that pays "
+        "off (auto), or always the whole band of curves there",
+    )
     m.add_argument("--grading", type=int, default=1)
     m.add_argument("--sharp-angle", type=float, default=30.0)
     m.add_argument("--min-size", type=float, default=None)
@@ -64,7 +71,8 @@ def _print_report(mesh: QuadMesh, out) -> None:
         st = mesh.stats
         size_note = f"size used {mesh.size:.6g}"
         if mesh.size < st.get("size_requested", mesh.size):
-            size_note += f" (refined from {st['size_requested']:.6g})"
+            size_note += f" (refined from {st['size_requested']:.6g}"
+            size_note += f" by {st['refinement']})" if "refinement" in st else ")"
         if st.get("size_finest", mesh.size) < mesh.size:
             size_note += (
                 f", refined {st['refinements']}x to {st['size_finest']:.6g} near "
@@ -87,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.size,
                 repel=args.repel,
                 quality=args.quality,
+                refinement=args.refinement,
                 grading=args.grading,
                 sharp_angle=args.sharp_angle,
                 min_size=args.min_size,

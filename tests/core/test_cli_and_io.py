@@ -60,6 +60,24 @@ def test_cli_options_reach_the_core(tmp_path):
     assert len(np.unique(core.QuadMesh.from_json(out).regions)) == 3
 
 
+def test_cli_refinement_option_reaches_the_core(tmp_path, capsys):
+    """A hole a hair from its outline refines: in a zone by default, whole loops with
+    --refinement bands (more quads), as ``--report`` says."""
+    t = np.linspace(0.0, 2 * np.pi, 200, endpoint=False)
+    ring = np.column_stack([np.cos(t), np.sin(t)])
+    hole = (np.array([0.495, 0.0]) + 0.5 * ring)[::-1]
+    domain = tmp_path / "strip.json"
+    domain.write_text(json.dumps({"curves": [ring.tolist(), hole.tolist()]}))
+    counts = {}
+    for way in ("auto", "bands"):
+        out = tmp_path / f"{way}.json"
+        argv = ["mesh", str(domain), "--size", "0.1", "-o", str(out), "--report"]
+        assert main(argv + ["--refinement", way]) == 0
+        counts[way] = len(core.QuadMesh.from_json(out).quads)
+        assert f"by {'zones' if way == 'auto' else 'bands'}" in capsys.readouterr().out
+    assert counts["auto"] < counts["bands"]
+
+
 def test_cli_bad_input_exits_nonzero_with_message(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"curves": [{"points": [[0, 0], [1, 0], [2, 0]]}]}))
