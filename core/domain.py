@@ -38,6 +38,7 @@ from . import tolerances as tol
 from .arrangement import Arrangement
 from .arrangement import build as build_arrangement
 from .errors import InvalidDomainError, InvalidOptionError
+from .fonts import read_text_curves
 from .svg import read_svg_curves
 
 log = logging.getLogger(__name__)
@@ -107,6 +108,15 @@ class Domain:
         ``flatness`` × the drawing's extent.
         """
         pieces = read_svg_curves(path, flatness)
+        return cls(curves=tuple(Curve(points, closed) for points, closed in pieces))
+
+    @classmethod
+    def from_text(cls, text: str, font: str | Path, segments: int = 8) -> Domain:
+        """The glyph outlines of ``text`` in a TrueType/OpenType ``font`` (em units; each
+        Bézier flattened into ``segments`` chords, as Blender flattens text by its resolution)."""
+        pieces = read_text_curves(text, font, segments)
+        if not pieces:
+            raise InvalidDomainError(f"{text!r} has no outline in {font}")
         return cls(curves=tuple(Curve(points, closed) for points, closed in pieces))
 
     @classmethod

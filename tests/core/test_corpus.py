@@ -1,0 +1,59 @@
+"""The sharp-cornered corpus (``corpus.py``): glyphs of seven fonts, random polygons, stars,
+L/T/U shapes, crossing outlines. Each domain is what it claims to be, and meshes at every size
+of the corpus in both variants into a mesh that keeps every invariant. (The angle bound of
+issue 15 is not claimed yet: ``tools/corner_report.py`` measures where it stands.)"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import core
+from core.fonts import read_text_curves
+
+from .corpus import FAMILIES, FONT_DIR, MIN_CORNER, SIZES, cases, min_corner
+from .invariants import assert_valid_mesh
+
+CASES = [c for family in FAMILIES for c in cases(family, count=4)]
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_corpus_domains_mesh_validly_at_every_size(case):
+    valid = case.domain.validated(case.fill)
+    for frac in SIZES:
+        for quality in ("paper", "tilt"):
+            mesh = core.quad_mesh(valid, size=frac * valid.extent, quality=quality)
+            assert_valid_mesh(mesh, valid)
+
+
+@pytest.mark.parametrize("family", [f for f in FAMILIES if f != "glyphs"])
+def test_generated_corners_are_at_least_45_degrees(family):
+    """The generated families keep every corner at or above ``MIN_CORNER`` inside the fill."""
+    for case in cases(family, count=20):
+        valid = case.domain.validated(case.fill)
+        if family != "crossings":  # a crossing's angles are in the arrangement, not the loops
+            assert min_corner(valid) >= MIN_CORNER - 1e-9, case.name
+
+
+def test_glyphs_have_their_counters():
+    """A glyph's contours in em units: "8" is one outline and two counters, "l" one outline;
+    the text is laid out by advance widths, so two letters side by side do not overlap."""
+    font = FONT_DIR / "DejaVuSans.ttf"
+    assert len(read_text_curves("8", font)) == 3
+    assert len(read_text_curves("l", font)) == 1
+    d = core.Domain.from_text("ll", font).validated()
+    assert len(d.loops) == 2 and len(d.arrangement.regions) == 2
+    assert 0.3 < d.extent < 1.5  # em units
+
+
+def test_bad_font_input_is_a_clear_error(tmp_path):
+    font = FONT_DIR / "DejaVuSans.ttf"
+    with pytest.raises(core.InvalidDomainError, match="no glyph"):
+        core.Domain.from_text("\u4e2d", font)  # DejaVu has no CJK
+    bad = tmp_path / "not_a_font.ttf"
+    bad.write_bytes(b"definitely not a font")
+    with pytest.raises(core.InvalidDomainError, match="not a readable font"):
+        core.Domain.from_text("a", bad)
+    with pytest.raises(core.InvalidDomainError, match="no outline"):
+        core.Domain.from_text(" ", font)
+    assert np.isfinite(core.Domain.from_text("a", font).validated().area)

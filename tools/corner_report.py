@@ -1,0 +1,118 @@
+"""The sharp-corner census: ``python tools/corner_report.py [--count N] [--families ...]``.
+
+Meshes the corpus of ``tests/core/corpus.py`` (glyphs of seven fonts, random polygons with
+every corner at or above 45°, stars, L/T/U shapes with and without fillets, outlines crossing at
+45°–90°) at its three sizes in both quality variants, and prints per family and variant: how
+many meshed, the angle range and the worst case, the share of quads outside the variant's bound
+([45°, 135°] for tilt, [26.57°, 153.43°] for paper), how many boundary vertices lie off the input
+curves (more than 1e-9 of the extent) and how far at most (× s), how much of the boundary is
+refined, and the median time. These are the numbers issue 15 moves.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import core  # noqa: E402
+from core.mesh import ORIGIN_NAMES  # noqa: E402
+from core.quality import corner_angles  # noqa: E402
+from tests.core.corpus import FAMILIES, SIZES, boundary_offsets, cases  # noqa: E402
+
+BOUNDS = {
+    "tilt": (45.0, 135.0),
+    "paper": (math.degrees(math.atan(0.5)), 180 - math.degrees(math.atan(0.5))),
+}
+
+
+def measure(case, frac: float, quality: str) -> dict:
+    """One mesh's figures, or the refusal."""
+    valid = case.domain.validated(case.fill)
+    s = frac * valid.extent
+    t = time.perf_counter()
+    try:
+        mesh = core.quad_mesh(valid, size=s, quality=quality, max_elements=400_000)
+    except core.QuadMeshError as exc:
+        return {"error": f"{type(exc).__name__}: {str(exc)[:90]}"}
+    took = time.perf_counter() - t
+    ang = corner_angles(mesh.corners())
+    lo, hi = BOUNDS[quality]
+    out_of_bound = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
+    off = boundary_offsets(mesh, valid)
+    e = mesh.boundary_edges
+    length = np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1)
+    order = np.argsort(length)
+    half = np.searchsorted(np.cumsum(length[order]), length.sum() / 2)
+    worst = int(np.argmin(ang.min(axis=1)))
+    return {
+        "quads": mesh.n_quads,
+        "min": float(ang.min()),
+        "max": float(ang.max()),
+        "out": float(out_of_bound.mean()),
+        "worst_by": ORIGIN_NAMES[int(mesh.origin[worst])],
+        "off": int((off > 1e-9 * valid.extent).sum()),
+        "on": len(off),
+        "off_max": float(off.max() / s),
+        "median_edge": float(length[order][min(half, len(order) - 1)] / s),
+        "seconds": took,
+    }
+
+
+def report(family: str, count: int) -> None:
+    rows = {"paper": [], "tilt": []}
+    for case in cases(family, count):
+        for frac in SIZES:
+            for quality in ("paper", "tilt"):
+                rows[quality].append((case.name, frac, measure(case, frac, quality)))
+    print(f"\n### {family}\n")
+    print(
+        "| variant | meshed | θ range | worst (case, size, made by) | quads out of bound "
+        "| boundary vertices off the curves (max × s) | median boundary edge / s | median time |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
+    for quality, got in rows.items():
+        ok = [(n, f, r) for n, f, r in got if "error" not in r]
+        if not ok:
+            print(f"| {quality} | 0 of {len(got)} | | | | | | |")
+            continue
+        lo = min(ok, key=lambda x: x[2]["min"])
+        hi_ = max(r["max"] for _, _, r in ok)
+        quads = sum(r["quads"] for _, _, r in ok)
+        out = sum(r["out"] * r["quads"] for _, _, r in ok) / quads
+        off = sum(r["off"] for _, _, r in ok)
+        on = sum(r["on"] for _, _, r in ok)
+        off_max = max(r["off_max"] for _, _, r in ok)
+        edge = statistics.median(r["median_edge"] for _, _, r in ok)
+        secs = statistics.median(r["seconds"] for _, _, r in ok)
+        worst = f"{lo[2]['min']:.1f}° ({lo[0]}, s = extent/{round(1 / lo[1])}, {lo[2]['worst_by']})"
+        print(
+            f"| {quality} | {len(ok)} of {len(got)} | {lo[2]['min']:.1f}°–{hi_:.1f}° | {worst} "
+            f"| {100 * out:.2f} % | {off} of {on} ({off_max:.3f}) | {edge:.2f} | {secs:.3f} s |"
+        )
+    for quality, got in rows.items():
+        for name, frac, r in got:
+            if "error" in r:
+                print(f"- refused ({quality}, {name}, extent/{round(1 / frac)}): {r['error']}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--count", type=int, default=8, help="domains per generated family")
+    ap.add_argument("--families", nargs="*", default=list(FAMILIES))
+    args = ap.parse_args(argv)
+    for family in args.families:
+        report(family, args.count)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
