@@ -21,6 +21,7 @@ third of the polygon's, section 3.3.1).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,25 +30,34 @@ from .geometry import cross2
 from .keys import NONGRID, KeyTable
 
 
+class Subdivision(NamedTuple):
+    """The quads of the polygons: ``quads (q, 4)`` node keys, ``face (q,)`` the polygon of
+    each, and the keys ``centre_keys (n_faces,)`` and positions ``centre_xy (n_faces, 2)`` of
+    the polygons' centres."""
+
+    quads: np.ndarray
+    face: np.ndarray
+    centre_keys: np.ndarray
+    centre_xy: np.ndarray
+
+
 def subdivide(
     poly: Polygons, key_base: int, optimise: bool = False, centre: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Quads of every polygon.
+) -> Subdivision:
+    """Quads of every polygon (the centres' keys from ``key_base``).
 
-    Returns ``quads (q, 4)`` node keys, ``face (q,)`` polygon index of each quad, and the keys
-    and positions ``(n_faces,)``, ``(n_faces, 2)`` of the new centres (keys from ``key_base``).
     The centres are the vertex averages, optimised with ``optimise`` (``polygon_centres``),
     unless ``centre`` gives them (the tilt rounds have already searched them).
     """
     n = len(poly.tail)
     if n == 0:
         z = np.zeros((0, 4), np.int64)
-        return z, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2))
+        return Subdivision(z, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2)))
     if centre is None:
         centre = polygon_centres(poly, optimise)
     centre_key = NONGRID + np.int64(key_base) + np.arange(poly.n_faces, dtype=np.int64)
     quads = np.column_stack([poly.head, poly.mid[poly.nxt], centre_key[poly.face], poly.mid])
-    return quads, poly.face, centre_key, centre
+    return Subdivision(quads, poly.face, centre_key, centre)
 
 
 def node_lookup(poly: Polygons):

@@ -38,6 +38,8 @@ common side — no hanging node remains.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .geometry import components
@@ -92,9 +94,16 @@ def _find_leaf(leaf_keys, leaf_level, levels, cx, cy):
     return out
 
 
-def template_quads(
-    leaves: Leaves, levels: int, d_cells: np.ndarray, region_of
-) -> tuple[np.ndarray, np.ndarray, dict]:
+class TemplateQuads(NamedTuple):
+    """The template leaves' quads ``(q, 4)`` (doubled-lattice keys), their ``regions (q,)``
+    and the pairing's statistics."""
+
+    quads: np.ndarray
+    regions: np.ndarray
+    stats: dict
+
+
+def template_quads(leaves: Leaves, levels: int, d_cells: np.ndarray, region_of) -> TemplateQuads:
     """Quads of every template leaf inside the domain, as doubled-lattice node keys ``(q, 4)``.
 
     ``d_cells`` are the packed lower-left corners (finest units) of the subdivided leaves, which
@@ -163,7 +172,7 @@ def template_quads(
         "odd_before_pairing": int(((forced.sum(axis=1)) % 2).sum()),
         "toggled_sides": int(chosen.sum()),
     }
-    return quads, regions, stats
+    return TemplateQuads(quads, regions, stats)
 
 
 def _solve_parity(forced, free, grounded, side_key):

@@ -18,7 +18,7 @@ diagonal) has its free corners moved away from its chords (``deepen_moves``).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -40,10 +40,20 @@ from .repel import CornerPositions, Repelled, curve_clearance
 from .subdivide import node_lookup, polygon_worst_angles, polygons_bad_at_a_vertex
 
 if TYPE_CHECKING:
+    from .cut import Polygons
     from .level import LevelCutter
 
 
-def tilt_rounds(polys, moved, grid, tree, cut_with, pinned):
+class Tilted(NamedTuple):
+    """The best tilt round: its polygons, its corners, and the polygons' searched centres
+    ``(n_faces, 2)`` (None where they were not searched)."""
+
+    polys: Polygons
+    moved: Repelled
+    centres: np.ndarray | None
+
+
+def tilt_rounds(polys, moved, grid, tree, cut_with, pinned) -> Tilted:
     """quality="tilt": rounds of tilting (and deepening once the crossings are straight), each
     measured on its own cut; returns the best round's ``(polys, moved, centres)`` (a late move
     may spoil a place that was fine; ``centres`` are its polygons' optimised centres, or None
@@ -98,8 +108,8 @@ def tilt_rounds(polys, moved, grid, tree, cut_with, pinned):
         if score < best[0]:
             best = (score, polys, moved, measured)
     if best is None:  # no round was cut: the plain cut stands
-        return plain_polys, plain_moved, None if measured is None else measured[1]
-    return best[1], best[2], best[3][1]
+        return Tilted(plain_polys, plain_moved, None if measured is None else measured[1])
+    return Tilted(best[1], best[2], best[3][1])
 
 
 def paper_bound_preview(moved, pre, cutter: LevelCutter, kept, pinned, bound, blocks):
