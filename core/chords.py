@@ -161,8 +161,8 @@ def _chord_deviation(param, chain, ch_a, ch_b, pa, pb, curves: Curves, s: float)
     if len(ch_a) == 0:
         return np.zeros((0, 2))
     starts = curves.starts
-    first = curves.first_segment()[chain[ch_a]]
-    count = curves.segment_counts()[chain[ch_a]]
+    first = curves.first_segment[chain[ch_a]]
+    count = curves.segment_count[chain[ch_a]]
     lo, span = curve_vertex_range(param[ch_a], param[ch_b], count)
     owner, vid = expand_ranges(lo, span, first, count)
     if len(owner) == 0:
@@ -179,8 +179,8 @@ def chord_midpoints_on_curve(param, chain, ch_a, ch_b, pa, pb, curves: Curves) -
     (the chords ``ch_a → ch_b`` as in ``_chord_deviation``)."""
     starts, ends = curves.starts, curves.ends
     mid = (pa + pb) / 2
-    first = curves.first_segment()[chain[ch_a]]
-    count = curves.segment_counts()[chain[ch_a]]
+    first = curves.first_segment[chain[ch_a]]
+    count = curves.segment_count[chain[ch_a]]
     lo = np.floor(param[ch_a]).astype(np.int64)
     # The last segment of the piece: the one ending at the chord's end (a node at a vertex
     # ends the segment before it; on an open chain there is no segment after its last vertex).

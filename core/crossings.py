@@ -51,9 +51,8 @@ class SideCrossings:
 
     def corner_xy(self, c: np.ndarray) -> np.ndarray:
         """Positions of lattice corners ``c (k, 2)``: moved, or on the lattice."""
-        return KeyTable(self.moved_keys, self.moved_xy).get(
-            cell_keys(c), self.grid.xy(c[:, 0], c[:, 1])
-        )
+        moved = KeyTable.of_sorted(self.moved_keys, self.moved_xy)  # sorted by side_crossings
+        return moved.get(cell_keys(c), self.grid.xy(c[:, 0], c[:, 1]))
 
 
 @dataclass(frozen=True)

@@ -41,8 +41,9 @@ class Curves:
     index), ``turn (V,)`` turning angle in degrees (``inf`` at the ends of open chains, which
     are junctions), ``junction (V,)`` an id shared by coincident chain ends (else −1), ``tip
     (V,)`` the chain ends no other chain end meets (the free ends of hanging curves), ``on_point
-    (V,)`` the input points that lie on the curve (kept exactly), ``prev``/``next (V, 2)`` the neighbouring vertices
-    (an open end uses its only neighbour).
+    (V,)`` the input points that lie on the curve (kept exactly), ``prev``/``next (V, 2)`` the
+    neighbouring vertices (an open end uses its only neighbour). Per chain ``(n_chains,)``:
+    ``first_segment``, ``segment_count``, ``first_vertex``.
     """
 
     starts: np.ndarray
@@ -60,6 +61,9 @@ class Curves:
     on_point: np.ndarray
     prev: np.ndarray
     next: np.ndarray
+    first_segment: np.ndarray
+    segment_count: np.ndarray
+    first_vertex: np.ndarray
 
     @classmethod
     def of(cls, dom: ValidDomain) -> Curves:
@@ -98,6 +102,7 @@ class Curves:
         on_point = np.zeros(len(xy), bool)
         if len(dom.kept):
             on_point = np.isin(xy[:, 0] + 1j * xy[:, 1], dom.kept[:, 0] + 1j * dom.kept[:, 1])
+        vertex_chain = np.concatenate(vchain)
         return cls(
             starts,
             ends,
@@ -106,7 +111,7 @@ class Curves:
             arr.left,
             arr.right,
             xy,
-            np.concatenate(vchain),
+            vertex_chain,
             np.concatenate(param),
             np.concatenate(turn),
             junction,
@@ -114,19 +119,10 @@ class Curves:
             on_point,
             np.concatenate(prev),
             np.concatenate(nxt),
+            first_seg,
+            np.bincount(chain, minlength=len(arr.chains)),
+            np.searchsorted(vertex_chain, np.arange(len(arr.chains))),
         )
-
-    def first_segment(self) -> np.ndarray:
-        """``(n_chains,)``: the index of each chain's first segment."""
-        return np.searchsorted(self.chain, np.arange(len(self.closed)))
-
-    def segment_counts(self) -> np.ndarray:
-        """``(n_chains,)``: how many segments each chain has."""
-        return np.bincount(self.chain, minlength=len(self.closed))
-
-    def first_vertex(self) -> np.ndarray:
-        """``(n_chains,)``: the index of each chain's first vertex."""
-        return np.searchsorted(self.vchain, np.arange(len(self.closed)))
 
     def kept(self, sharp_angle: float, s: float) -> np.ndarray:
         """``(V,) bool``: the vertices kept as mesh vertices at cell size ``s``.
@@ -147,7 +143,7 @@ class Curves:
         same = self.vchain[1:] == self.vchain[:-1]
         step[1:] = np.where(same, np.linalg.norm(np.diff(self.xy, axis=0), axis=1), 0.0)
         arc = np.cumsum(step)
-        first_v = self.first_vertex()
+        first_v = self.first_vertex
         arc -= arc[first_v[self.vchain]]
         last_v = np.r_[first_v[1:], len(self.xy)] - 1
         closing = np.linalg.norm(self.xy[last_v] - self.xy[first_v], axis=1)

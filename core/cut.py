@@ -192,13 +192,18 @@ def _stars(walked: NodeWalk, key, pts, pt_cell, curves: Curves) -> Stars:
     _, first_of_key = np.unique(key[kept_nodes], return_index=True)
     star_nodes = kept_nodes[first_of_key]
     n_pts = len(pts)
-    pt_key = NONGRID + len(key) + np.arange(n_pts, dtype=np.int64)
+    pt_key = _point_keys(key, pts)
     return Stars(
         xy=np.concatenate([walked.nodes.xy[star_nodes], pts]),
         key=np.concatenate([key[star_nodes], pt_key]),
         cell=np.concatenate([walked.cell[star_nodes], pt_cell]),
         strict=np.concatenate([curves.tip[walked.nodes.vertex[star_nodes]], np.ones(n_pts, bool)]),
     )
+
+
+def _point_keys(key: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """The node keys of the isolated points: after the chains' nodes ``key``."""
+    return NONGRID + len(key) + np.arange(len(pts), dtype=np.int64)
 
 
 class _SideEdges(NamedTuple):
@@ -239,7 +244,7 @@ def _polygons(pre, walked, key, chords: Chords, split: Spokes, pts, curves, regi
         chords.right,
         chord_mid,
     )
-    pt_key = NONGRID + len(key) + np.arange(len(pts), dtype=np.int64)
+    pt_key = _point_keys(key, pts)
     a_key = grid_key(2 * pre.side_a[:, 0], 2 * pre.side_a[:, 1])
     b_key = grid_key(2 * pre.side_b[:, 0], 2 * pre.side_b[:, 1])
     uk, ui = np.unique(np.concatenate([a_key, b_key, key, pt_key, split.key]), return_index=True)

@@ -108,6 +108,13 @@ class KeyTable:
         self.keys = keys[order]
         self.values = None if values is None else np.asarray(values)[order]
 
+    @classmethod
+    def of_sorted(cls, keys: np.ndarray, values: np.ndarray | None = None) -> KeyTable:
+        """A table over ``keys`` already sorted (no sort again)."""
+        table = cls.__new__(cls)
+        table.keys, table.values = np.asarray(keys, np.int64), values
+        return table
+
     def __len__(self) -> int:
         return len(self.keys)
 

@@ -101,7 +101,7 @@ def chain_nodes(pre, curves: Curves, kept: np.ndarray, meshed, zone, s: float):
     nodes = nodes.take(np.lexsort((nodes.param, nodes.chain)))
     conflicts: list[Conflict] = []
     n_chains = len(closed)
-    first_seg = curves.first_segment()
+    first_seg = curves.first_segment
     crossings_per_chain = np.bincount(nodes.chain[nodes.is_cross], minlength=n_chains)
     for c in np.flatnonzero((crossings_per_chain == 0) & meshed):
         conflicts.append(Conflict(Reason.LOOP_IN_CELL, curves.starts[first_seg[c]][None, :]))
@@ -114,7 +114,7 @@ def _without_excursions(nodes, pre, curves: Curves, meshed, zone, s, crossings_p
     """Drop shallow same-side excursions, repeatedly (dropping one pair can expose another);
     returns the nodes and the conflicts (a deep excursion, a loop left with no crossing)."""
     closed, n_chains = curves.closed, len(curves.closed)
-    first_seg, seg_counts = curves.first_segment(), curves.segment_counts()
+    first_seg, seg_counts = curves.first_segment, curves.segment_count
     conflicts: list[Conflict] = []
     for _ in range(64):
         nxt = next_in_chain(nodes.chain, closed)

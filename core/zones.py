@@ -262,7 +262,7 @@ class ZoneScope:
         kept[kept] = zone.allowed(grid.cell_of(curves.xy[kept]))
         points = np.reshape(job.dom.points, (-1, 2))
         points = points[zone.allowed(grid.cell_of(points))] if len(points) else points
-        chains = zone.allowed(grid.cell_of(curves.xy[curves.first_vertex()]))
+        chains = zone.allowed(grid.cell_of(curves.xy[curves.first_vertex]))
         return LevelPart(cells, kept, points, chains, curves.xy[curves.tip], None, zone)
 
     def border_pins(self, d: int) -> tuple[np.ndarray, np.ndarray]:
