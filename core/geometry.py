@@ -41,6 +41,44 @@ def closest_on_segments(
     return q, np.linalg.norm(p - q, axis=1), t
 
 
+def segment_box_distance(
+    a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> np.ndarray:
+    """``(k,)``: distance between segments ``a→b`` and axis-aligned boxes ``[lo, hi]`` (all
+    ``(k, 2)``); 0 where they meet.
+
+    Two disjoint convex polygons are closest at a vertex of one of them, so the distance is the
+    least of the segment's ends to the box and the box's corners to the segment; whether they
+    meet is the segment clipped to the box (Liang–Barsky), both vectorised.
+    """
+    d = b - a
+    t0, t1 = np.zeros(len(a)), np.ones(len(a))
+    meets = np.ones(len(a), bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis in (0, 1):
+            p = d[:, axis]
+            flat = p == 0.0
+            meets &= ~flat | ((a[:, axis] >= lo[:, axis]) & (a[:, axis] <= hi[:, axis]))
+            ta = (lo[:, axis] - a[:, axis]) / p
+            tb = (hi[:, axis] - a[:, axis]) / p
+            t0 = np.where(flat, t0, np.maximum(t0, np.minimum(ta, tb)))
+            t1 = np.where(flat, t1, np.minimum(t1, np.maximum(ta, tb)))
+    meets &= t0 <= t1
+    dist = np.minimum(_point_box_distance(a, lo, hi), _point_box_distance(b, lo, hi))
+    for corner in (
+        lo,
+        hi,
+        np.column_stack([lo[:, 0], hi[:, 1]]),
+        np.column_stack([hi[:, 0], lo[:, 1]]),
+    ):
+        dist = np.minimum(dist, closest_on_segments(corner, a, b)[1])
+    return np.where(meets, 0.0, dist)
+
+
+def _point_box_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(np.maximum(np.maximum(lo - p, p - hi), 0.0), axis=1)
+
+
 def cross2(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """z-component of the cross product of ``(k, 2)`` vectors."""
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]

@@ -32,9 +32,10 @@ from .crossings import side_crossings
 from .curves import Curves, Guides, point_guides
 from .cut import Polygons, cut
 from .domain import ValidDomain
-from .geometry import corner_deviations
+from .geometry import corner_deviations, segment_box_distance
 from .keys import (
     cell_corner_keys,
+    cell_keys,
     cells_around,
     corner_cells,
     dilate,
@@ -90,9 +91,7 @@ class MeshJob:
 
         def compute():
             c = self.curves
-            return near_cells(
-                grid, c.starts[on_seg], c.ends[on_seg], self.tree, d_abs * (1.0 + 1e-6)
-            )
+            return near_cells(grid, c.starts[on_seg], c.ends[on_seg], d_abs * (1.0 + 1e-6))
 
         if not on_seg.all():
             return compute()
@@ -405,19 +404,41 @@ def snapped_points(grid: Grid, points: np.ndarray):
     return keys[near], points[near], points[~near]
 
 
-def near_cells(grid: Grid, starts, ends, tree, radius: float) -> np.ndarray:
-    """``(k, 2)`` level-0 cells within ``radius`` (< s/2) of the segments."""
+def near_cells(grid: Grid, starts, ends, radius: float) -> np.ndarray:
+    """``(k, 2)`` level-0 cells within ``radius`` (< s/2) of the segments ``starts → ends``.
+
+    Points sampled every s/2 or less along each segment, from its start, lie in cells that
+    are near. Any other near cell has a sample within ``radius`` + s/2 < s of it (the
+    segment's nearest point to it is at most s/2 past a sample), so it is beside that sample's
+    cell: the candidates are those neighbours, each measured against the segment it came
+    from."""
     s = grid.size
     length = np.linalg.norm(ends - starts, axis=1)
     n = np.maximum(1, np.ceil(length / (0.5 * s)).astype(np.int64))
     seg = np.repeat(np.arange(len(starts)), n)
     t = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
-    pts = starts[seg] + t[:, None] * (ends - starts)[seg]
-    c = grid.cell_of(pts)
-    keys = dilate(c, 1, grid.n)
-    cx, cy = unpack(keys)
-    lo = grid.xy(cx, cy)
-    boxes = shapely.box(lo[:, 0], lo[:, 1], lo[:, 0] + s, lo[:, 1] + s)
-    hit, _ = tree.query(boxes, predicate="dwithin", distance=radius)
-    hit = np.unique(hit)
-    return np.column_stack([cx[hit], cy[hit]])
+    samples = starts[seg] + t[:, None] * (ends - starts)[seg]
+    home = grid.cell_of(samples)
+    inside = (home >= 0).all(axis=1) & (home < grid.n).all(axis=1)
+    near = [np.unique(cell_keys(home[inside]))]
+    pair_seg, pair_key = [], []
+    for ox, oy in ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)):
+        cell = home + (ox, oy)
+        lo = grid.xy(cell[:, 0], cell[:, 1])
+        gap = np.maximum(np.maximum(lo - samples, samples - (lo + s)), 0.0)
+        ok = (np.hypot(gap[:, 0], gap[:, 1]) <= radius + 0.5 * s) & (cell >= 0).all(axis=1)
+        ok &= (cell < grid.n).all(axis=1)
+        pair_seg.append(seg[ok])
+        pair_key.append(cell_keys(cell[ok]))
+    seg, keys = np.concatenate(pair_seg), np.concatenate(pair_key)
+    fresh = ~np.isin(keys, near[0])
+    seg, keys = seg[fresh], keys[fresh]
+    order = np.lexsort((seg, keys))
+    seg, keys = seg[order], keys[order]
+    first = np.ones(len(keys), bool)
+    first[1:] = (keys[1:] != keys[:-1]) | (seg[1:] != seg[:-1])
+    seg, keys = seg[first], keys[first]
+    lo = grid.xy(*unpack(keys))
+    hit = segment_box_distance(starts[seg], ends[seg], lo, lo + s) <= radius
+    near.append(keys[hit])
+    return key_cells(np.unique(np.concatenate(near)))

@@ -425,7 +425,7 @@ def band_cells(job: MeshJob, grid: Grid, at: np.ndarray) -> np.ndarray:
         points = np.reshape(job.dom.points, (-1, 2))[items[bands.n_chains :]]
         starts = np.concatenate([job.curves.starts[seg], points])
         ends = np.concatenate([job.curves.ends[seg], points])
-        return near_cells(grid, starts, ends, job.tree, 0.45 * grid.size)
+        return near_cells(grid, starts, ends, 0.45 * grid.size)
 
     return job.memo.get(("band", grid.size, items.tobytes()), compute)
 
