@@ -47,16 +47,19 @@ if TYPE_CHECKING:
 
 
 class Refined(NamedTuple):
-    """A mesh made with refinement, and how: ``refinement`` ("zones" or "bands"), the number
-    of halvings at the finest, that size, and the length of curve meshed finer."""
+    """A mesh made with refinement, and how: ``refinement`` ("zones" or "bands"; None where
+    nothing refined), the number of halvings at the finest, that size, and the length of curve
+    meshed finer."""
 
     mesh: QuadMesh
-    refinement: str
+    refinement: str | None
     refinements: int
     size_finest: float
     refined_length: float
 
     def stats(self) -> dict:
+        if self.refinement is None:  # not refined
+            return {"refinements": 0, "size_finest": self.size_finest, "refined_length": 0.0}
         return {
             "refinement": self.refinement,
             "refinements": self.refinements,

@@ -14,7 +14,7 @@ from .domain import Domain
 from .errors import QuadMeshError
 from .mesh import ORIGIN_NAMES, QuadMesh
 from .pipeline import quad_mesh
-from .quality import corner_angles, quality, table_row
+from .quality import boundary_size, corner_angles, quality, table_row
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -78,9 +78,18 @@ def _print_report(mesh: QuadMesh, out) -> None:
                 f", refined {st['refinements']}x to {st['size_finest']:.6g} near "
                 f"{st['refined_length']:.6g} of the curves' length"
             )
+            if st.get("curve_length"):
+                size_note += f" ({st['refined_length'] / st['curve_length']:.1%})"
             if "refinement" in st:  # zones around the places, or whole bands of curves
                 size_note += f" (by {st['refinement']})"
         print(size_note, file=out)
+        half = boundary_size(mesh)
+        asked = st.get("size_requested", mesh.size)
+        print(
+            f"half of the boundary length is on edges up to {half:.6g} "
+            f"({half / asked:.2f} of the size asked; 0.5 where nothing refined)",
+            file=out,
+        )
         times = [(k[2:], v) for k, v in mesh.stats.items() if k.startswith("t_")]
         print("timings: " + ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in times), file=out)
 

@@ -34,6 +34,7 @@ class Reason(Enum):
     CORNER_AT_BORDER = "a sharp corner or point lies where the cell size changes"
     NOT_CONFORMING = "the cells of two sizes do not share their nodes here"
     TRANSITION_ANGLE = "where the cell size changes, a quad's angles are worse than elsewhere"
+    ANGLE_BOUND = "a curve bends too tightly here for the angle bound at this cell size"
 
     def __str__(self) -> str:
         return self.value

@@ -65,6 +65,11 @@ class Curves:
     segment_count: np.ndarray
     first_vertex: np.ndarray
 
+    @property
+    def length(self) -> float:
+        """The total length of the curves."""
+        return float(np.linalg.norm(self.ends - self.starts, axis=1).sum())
+
     @classmethod
     def of(cls, dom: ValidDomain) -> Curves:
         arr = dom.arrangement

@@ -25,7 +25,7 @@ from collections.abc import Callable
 
 from . import quadtree
 from . import tolerances as tol
-from .assemble import finish
+from .assemble import Refined, finish
 from .bands import mesh_by_bands
 from .curves import Curves
 from .domain import Domain, ValidDomain
@@ -33,7 +33,7 @@ from .geometry import segment_tree
 from .level import Memo, MeshJob, cut_level
 from .mesh import QuadMesh
 from .options import Settings, StageTimer, estimated_quads
-from .zones import Zones, ZoneScope, mesh_by_zones
+from .zones import Zones, ZoneScope, angle_misses, mesh_by_zones
 
 
 def quad_mesh(
@@ -98,6 +98,7 @@ def quad_mesh(
     stats["t_total"] = time.perf_counter() - t_start
     stats["size_requested"] = settings.size
     stats.update(refinement_stats)
+    stats["curve_length"] = job.curves.length
     return QuadMesh(
         result.vertices,
         result.quads,
@@ -122,17 +123,16 @@ def _mesh(job: MeshJob) -> tuple[QuadMesh, dict]:
     """Steps 2–6 at the requested size; where they fail, step 7 (zones, else bands). Returns
     the mesh and the refinement's statistics."""
     first = cut_level(job, 0, ZoneScope(Zones(), None))
-    failure = first
+    failure, unrefined = first, None
     if first.ok:
         meshed = finish(job, [first.value])
-        if meshed.ok:
-            return meshed.value, {
-                "refinements": 0,
-                "size_finest": job.base.size,
-                "refined_length": 0.0,
-            }
         failure = meshed
-    refined = mesh_by_zones(job, first, failure)
+        if meshed.ok:
+            unrefined = Refined(meshed.value, None, 0, job.base.size, 0.0)
+            failure = angle_misses(job, meshed.value, None)
+            if failure.ok:
+                return unrefined.mesh, unrefined.stats()
+    refined = mesh_by_zones(job, first, failure, unrefined)
     if refined is None:
         refined = mesh_by_bands(job, first, failure)
     return refined.mesh, refined.stats()

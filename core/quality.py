@@ -37,6 +37,18 @@ def min_angles(mesh: QuadMesh) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(cos.max(axis=1), -1.0, 1.0)))
 
 
+def boundary_size(mesh: QuadMesh) -> float:
+    """The size the boundary was meshed at: half of the boundary's length lies on edges no
+    longer than this (the length-weighted median boundary edge; about half the cell size where
+    nothing refined)."""
+    e = mesh.boundary_edges
+    if len(e) == 0:
+        return float("nan")
+    length = np.sort(np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1))
+    cum = np.cumsum(length)
+    return float(length[np.searchsorted(cum, cum[-1] / 2.0)])
+
+
 def quality(mesh: QuadMesh, bins: int = 36) -> dict:
     """The Table-1 row and distributions of a mesh.
 

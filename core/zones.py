@@ -34,6 +34,7 @@ border never coincide.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -44,10 +45,12 @@ import shapely
 from . import tolerances as tol
 from .assemble import Refined, finish
 from .bands import bands_of
-from .conflicts import Attempt, Reason
+from .conflicts import Attempt, Conflict, Reason
 from .curves import Curves
+from .geometry import corner_angles
 from .keys import cell_keys, cells_around, dilate, grid_key, key_cells, pack
-from .level import LevelCut, LevelPart, MeshJob, cut_depths, near_cells, straddles_border
+from .level import LevelCut, LevelPart, MeshJob, cut_depths, straddles_border
+from .mesh import CUT, TRANSITION
 from .options import estimated_quads
 from .quadtree import Grid
 from .repel import CornerPositions, curve_clearance
@@ -66,10 +69,11 @@ LOCAL_ROUNDS = 12
 WIDEN_RING = 2
 
 #: The conflicts that refinement zones handle: two curve pieces close together (a narrow neck,
-#: a thin strip, a hole near its outline) and loops smaller than a cell, places that are small
-#: by nature. A curve that bends too tightly for the size usually does so along much of its
-#: length (a long shoreline), where whole bands are cheaper (docs/design.md section 6).
-ZONE_REASONS = (Reason.CLOSE_CURVES, Reason.LOOP_IN_CELL)
+#: a thin strip, a hole near its outline), loops smaller than a cell, and cut quads that miss
+#: the angle bound where the cut is otherwise resolved (``angle_misses``). A curve that bends
+#: too tightly for the size usually does so along much of its length (a long shoreline), where
+#: every zone round recuts the whole depth: bands are faster there (docs/design.md section 6).
+ZONE_REASONS = (Reason.CLOSE_CURVES, Reason.LOOP_IN_CELL, Reason.ANGLE_BOUND)
 
 _SIDES = ((0, -1), (1, 0), (0, 1), (-1, 0))  # S, E, N, W neighbours
 
@@ -276,25 +280,35 @@ class ZoneScope:
         return pack(corner[:, 0], corner[:, 1]), (at(a) + at(b)) / 2.0
 
 
-def mesh_by_zones(job: MeshJob, first: Attempt, failure: Attempt) -> Refined | None:
-    """Refine zones around the places ``failure`` names until every depth is cut and the
-    transitions keep their angles. None where zones do not pay off (logged): another kind of
-    conflict, a zone over ``ZONE_SHARE`` of its band, more than ``LOCAL_ROUNDS`` rounds, or a
-    place refining does not change; whole bands refine instead."""
+def mesh_by_zones(
+    job: MeshJob, first: Attempt, failure: Attempt, best: Refined | None = None
+) -> Refined | None:
+    """Refine zones around the places ``failure`` names until every depth is cut, the
+    transitions keep their angles and the cut quads keep the variant's bound
+    (``angle_misses``). None where zones do not pay off (logged): another kind of conflict
+    (``ZONE_REASONS``), a zone over ``ZONE_SHARE`` of its band, more than ``LOCAL_ROUNDS``
+    rounds, or a place refining does not change; whole bands refine instead.
+
+    A mesh that only misses the angle bound somewhere is kept (``best``: the unrefined one to
+    start with, whose misses ``failure`` names): where zones cannot do better, it is the
+    answer, never a refusal. Refining for misses goes on while it leaves fewer of them (a miss
+    that a halving does not remove is not the cells' size: two curves meeting at a small
+    angle just outside a kept vertex's block, say)."""
     if job.settings.refinement == "bands":
-        return None
+        return best
     if job.settings.quality == "tilt":
         # Its quads keep [45°, 135°]; the templated cut quads at a zone's border do not.
-        return _use_bands('quality="tilt" keeps [45°, 135°], which zone borders do not')
+        return best or _use_bands('quality="tilt" keeps [45°, 135°], which zone borders do not')
     if not all(c.reason in ZONE_REASONS for c in failure.conflicts):
-        return _use_bands(f"{failure.reason} (not a place zones refine)")
+        return best or _use_bands(f"{failure.reason} (not a place zones refine)")
+    misses = len(failure.places()) if best is not None else math.inf
     zones = Zones()
     cuts = {0: ((zones.signature(0), id(None)), first)}
     levels = [first.value] if first.ok else []
     for _round in range(LOCAL_ROUNDS):
         zones = refined_zones(job, zones, failure)
         if zones is None:
-            return None
+            return best
         zones = widened_before_cutting(job, zones, levels)
 
         def plan(d, levels, zones=zones):
@@ -304,17 +318,72 @@ def mesh_by_zones(job: MeshJob, first: Attempt, failure: Attempt) -> Refined | N
         levels, failure = cut_depths(job, cuts, range(zones.depths), plan)
         if failure is None:
             result = finish(job, levels, zones)
-            if result.ok:
-                finest = zones.depths - 1
-                return Refined(
-                    result.value,
-                    "zones",
-                    finest,
-                    job.base.size / 2.0**finest,
-                    refined_length(job.base, zones, job.curves),
-                )
-            failure = result
-    return _use_bands(f"not resolved after {LOCAL_ROUNDS} rounds of zones")
+            if not result.ok:
+                failure = result
+                continue
+            failure = angle_misses(job, result.value, zones)
+            left = 0 if failure.ok else len(failure.places())
+            if left >= misses:
+                log.info("refining leaves %d quads outside the angle bound, not fewer: done", left)
+                return best
+            finest = zones.depths - 1
+            best = Refined(
+                result.value,
+                "zones",
+                finest,
+                job.base.size / 2.0**finest,
+                refined_length(job.base, zones, job.curves),
+            )
+            misses = left
+            if failure.ok:
+                return best
+    return best or _use_bands(f"not resolved after {LOCAL_ROUNDS} rounds of zones")
+
+
+def angle_misses(job: MeshJob, mesh, zones: Zones | None) -> Attempt[None]:
+    """The cut quads outside the paper variant's cut-corner bound (docs/design.md section 0),
+    away from the blocks of cells that kept vertices, points and curve ends split (where the
+    paper gives no bound): an ``ANGLE_BOUND`` conflict at their centres. Such a quad is
+    resolved by the cut but the curve bends too tightly through it for the size, so the cells
+    there refine (zones), as they would for a conflict."""
+    if job.settings.quality != "paper" or mesh.origin is None:
+        return Attempt.made(None)
+    lo, hi = tol.transition_bounds(job.settings.delta)[0]
+    cut = (mesh.origin == CUT) | (mesh.origin == TRANSITION)
+    corners = mesh.vertices[mesh.quads[cut]]
+    ang = corner_angles(corners)
+    bad = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
+    centre = corners[bad].mean(axis=1)
+    if len(centre) == 0:
+        return Attempt.made(None)
+    cells = depth_cell_sizes(job.base, zones, centre)
+    split_at = _split_vertices(job)
+    if len(split_at):
+        near = shapely.STRtree(shapely.points(split_at))
+        reach = tol.SPLIT_BLOCK_REACH * cells
+        i, j = near.query(shapely.points(centre), predicate="dwithin", distance=reach.max())
+        close = np.zeros(len(centre), bool)
+        close[i[np.linalg.norm(centre[i] - split_at[j], axis=1) <= reach[i]]] = True
+        centre = centre[~close]
+    if len(centre) == 0:
+        return Attempt.made(None)
+    return Attempt.failed(Conflict(Reason.ANGLE_BOUND, centre))
+
+
+def depth_cell_sizes(base: Grid, zones: Zones | None, xy: np.ndarray) -> np.ndarray:
+    """``(k,)``: the cell size of the depth that meshes each point."""
+    if zones is None or zones.depths == 1:
+        return np.full(len(xy), base.size)
+    finest = zones.depths - 1
+    return base.size / 2.0 ** zones.depth_at(base.halved(finest).cell_of(xy), finest)
+
+
+def _split_vertices(job: MeshJob) -> np.ndarray:
+    """Where a block of cells may be split (Fig. 6): every vertex sharp at the sharp angle,
+    junction, curve end or vertex at an input point, and every isolated point."""
+    c = job.curves
+    at = (c.turn > job.settings.sharp_angle) | (c.junction >= 0) | c.tip | c.on_point
+    return np.concatenate([c.xy[at], np.reshape(job.dom.points, (-1, 2))])
 
 
 def _use_bands(why: str) -> None:
@@ -344,9 +413,7 @@ def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Zones | None:
     deeper = grown_at(zones, at_depth, cells)
     fix = at_depth - 1 if border.any() else at_depth
     fix_grid = base.halved(fix)
-    band = band_cells(job, fix_grid, at)
-    refined = np.isin(pack(band[:, 0], band[:, 1]), deeper.refined_at(fix))
-    if len(band) and refined.mean() > tol.ZONE_SHARE:
+    if zone_share(job, deeper, fix, at) > tol.ZONE_SHARE:
         return _use_bands(f"a zone would cover most of its band at size {fix_grid.size:.6g}")
     if deeper.same_as(zones):
         return _use_bands(f"refining does not change the cells near {where} ({reason})")
@@ -378,7 +445,7 @@ def grown_at(zones: Zones, d: int, cells: np.ndarray) -> Zones:
     return grown
 
 
-def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 8) -> Zones:
+def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64) -> Zones:
     """``zones`` grown where the next cut would fail at a border for reasons known before
     cutting; each such place would otherwise cost a round that recuts every depth.
 
@@ -414,20 +481,20 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 8) 
     return zones
 
 
-def band_cells(job: MeshJob, grid: Grid, at: np.ndarray) -> np.ndarray:
-    """``(k, 2)``: the cells of ``grid`` near the curves and points of the bands (items closer
-    than ``BAND_GAP`` cells) that hold the points ``at`` (remembered per band and size)."""
+def zone_share(job: MeshJob, zones: Zones, d: int, at: np.ndarray) -> float:
+    """The share of the curve length of the bands (items closer than ``BAND_GAP`` cells at
+    depth ``d``) that hold the points ``at`` that ``zones`` mesh deeper than ``d``."""
     bands = bands_of(job)
-    items = bands.band_of(np.ones(bands.n, bool), at, tol.BAND_GAP * grid.size)
-
-    def compute():
-        seg = items[: bands.n_chains][job.curves.chain]
-        points = np.reshape(job.dom.points, (-1, 2))[items[bands.n_chains :]]
-        starts = np.concatenate([job.curves.starts[seg], points])
-        ends = np.concatenate([job.curves.ends[seg], points])
-        return near_cells(grid, starts, ends, 0.45 * grid.size)
-
-    return job.memo.get(("band", grid.size, items.tobytes()), compute)
+    gap = tol.BAND_GAP * job.base.halved(d).size
+    items = job.memo.get(
+        ("band", gap, at.tobytes()), lambda: bands.band_of(np.ones(bands.n, bool), at, gap)
+    )
+    curves = job.curves
+    depth = segment_depths(job.base, zones, curves)
+    here = items[: bands.n_chains][curves.chain]
+    length = np.linalg.norm(curves.ends - curves.starts, axis=1)
+    total = float(length[here].sum())
+    return float(length[here & (depth > d)].sum()) / total if total > 0 else 0.0
 
 
 def segment_depths(base: Grid, zones: Zones, curves: Curves) -> np.ndarray:

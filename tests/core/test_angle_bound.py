@@ -125,7 +125,7 @@ def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains):
     tree = segment_tree(curves.starts, curves.ends)
     grid = grid_for(flower.bounds, size)
     delta = tol.DELTA * size
-    cells = near_cells(grid, curves.starts, curves.ends, tree, delta * (1.0 + 1e-6))
+    cells = near_cells(grid, curves.starts, curves.ends, delta * (1.0 + 1e-6))
     keys = cell_corner_keys(cells)
     moved = repel(keys, grid.xy(*unpack(keys)), curves.starts, curves.ends, tree, size)
     kept = curves.kept(30.0, size)

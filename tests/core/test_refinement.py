@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 import core
 from core import tolerances as tol
-from core.mesh import TRANSITION
+from core.mesh import CUT, TRANSITION
 from core.quality import corner_angles
 
 from .invariants import assert_valid_mesh
@@ -192,11 +192,13 @@ def test_a_finer_band_grading_into_a_coarser_one_refines_it(quality, monkeypatch
 
 @pytest.mark.parametrize("quality", ["paper", "tilt"])
 def test_a_coarse_curve_in_finer_cells_refines_its_band(quality, monkeypatch, caplog):
-    """With bands allowed far closer than a cell (BAND_GAP 0.5), a circle 0.1 from the strip's
+    """With bands allowed far closer than a cell (BAND_GAP 0.5), a circle 0.05 from the strip's
     outline is a band of its own: the strip's refined cells then hold a piece of that circle,
-    the cut reports it, and the circle is refined with the strip rather than meshed twice."""
+    the cut reports it, and the circle is refined with the strip rather than meshed twice.
+    (At 0.1 from it the circle stays out of the strip's cells, and the tree finds the two
+    sizes instead, as in the test above.)"""
     monkeypatch.setattr(tol, "BAND_GAP", 0.5)
-    domain = core.Domain(curves=[*_strip_curves(), _circle(2.1)]).validated()
+    domain = core.Domain(curves=[*_strip_curves(), _circle(2.05)]).validated()
     with caplog.at_level(logging.INFO, logger="core"):
         mesh = core.quad_mesh(domain, size=0.1, quality=quality, **BANDS)
     assert_valid_mesh(mesh, domain)
@@ -216,7 +218,8 @@ def test_a_coarse_curve_in_finer_cells_refines_its_band(quality, monkeypatch, ca
 def test_random_narrow_places_refine_in_zones(radius, gap, direction, size):
     """A hole of random radius within ``gap`` of its outline in a random direction: the zone
     mesh keeps every invariant, costs no more quads than band refinement, and keeps its
-    angles (``_assert_no_worse_than_bands``)."""
+    angles (``_assert_no_worse_than_bands``); where bands need not refine, zones refine only
+    to bring cut quads into the bound."""
     centre = (1.0 - radius - gap) * np.array([np.cos(direction), np.sin(direction)])
     domain = core.Domain(
         curves=[_circle(0.0), (centre + radius * np.column_stack([np.cos(T), np.sin(T)]))[::-1]]
@@ -228,5 +231,18 @@ def test_random_narrow_places_refine_in_zones(radius, gap, direction, size):
         assert gap >= 0.5 * tol.MIN_CHORD_GAP * size, (gap, size)
         return
     whole = core.quad_mesh(domain, size=size, **BANDS)
+    if whole.stats["refinements"] == 0:
+        # The cut resolves at this size, but some cut quads miss the bound: only zones refine
+        # for that (zones.angle_misses), and they leave fewer such quads.
+        assert 0 <= _cut_quads_out_of_bound(zoned) < _cut_quads_out_of_bound(whole)
+        return
     assert zoned.n_quads <= whole.n_quads
     _assert_no_worse_than_bands(zoned, whole)
+
+
+def _cut_quads_out_of_bound(mesh) -> int:
+    """Cut and transition quads outside the cut-corner bound (the domains here have no sharp
+    corner, so this is every such quad the paper variant answers for)."""
+    bound = math.degrees(math.atan(2.0 * tol.DELTA))
+    ang = corner_angles(mesh.corners())[np.isin(mesh.origin, [CUT, TRANSITION])]
+    return int(((ang.min(axis=1) < bound - 1e-9) | (ang.max(axis=1) > 180 - bound + 1e-9)).sum())
