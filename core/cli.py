@@ -1,4 +1,7 @@
-"""Command line: ``python -m core mesh DOMAIN.(json|svg) --size S -o OUT.(json|obj|png)``.
+"""Command line: ``python -m core mesh DOMAIN.(json|svg) --size S -o OUT``.
+
+``OUT`` is ``.json``, ``.obj`` or ``.png``, or a solver's format with named groups
+(``.msh``, ``.vtu``, ``.inp``, ``.xdmf``: ``export.py``).
 
 ``--report`` prints the Table-1 row (v, E, θmin, θmax, αmin, αavg) and the time of each stage.
 ``python -m core report MESH.json`` prints the same figures for a written mesh. On bad input the
@@ -9,9 +12,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from .domain import Domain
 from .errors import QuadMeshError
+from .export import SIMULATION_SUFFIXES, write_simulation
 from .mesh import ORIGIN_NAMES, QuadMesh
 from .pipeline import quad_mesh
 from .quality import boundary_size, corner_angles, quality, table_row
@@ -27,7 +32,16 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument(
         "--size", type=float, default=None, help="boundary cell size (default extent/40)"
     )
-    m.add_argument("-o", "--output", required=True, help="output file (.json, .obj or .png)")
+    m.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="output file: .json, .obj, .png, or for solvers .msh, .vtu, .inp, .xdmf (named "
+        "groups per region, boundary loop, region border and hanging curve; needs meshio)",
+    )
+    m.add_argument(
+        "--msh-version", choices=["4.1", "2.2"], default="4.1", help="Gmsh .msh file version"
+    )
     m.add_argument("--report", action="store_true", help="print the Table-1 row and stage timings")
     m.add_argument("--repel", choices=["grid", "normal"], default="grid")
     m.add_argument(
@@ -110,7 +124,10 @@ def main(argv: list[str] | None = None) -> int:
                 min_size=args.min_size,
                 max_elements=args.max_elements,
             )
-            mesh.write(args.output)
+            if Path(args.output).suffix.lower() in SIMULATION_SUFFIXES:
+                write_simulation(mesh, domain, args.output, args.msh_version)
+            else:
+                mesh.write(args.output)
             if args.report:
                 _print_report(mesh, sys.stdout)
         else:
