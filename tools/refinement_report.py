@@ -11,6 +11,10 @@ Refinement zones (``core/zones.py``) against whole-band refinement (``core/bands
 3. ``N`` seeded random holes near their outline (the distribution of
    ``test_random_narrow_places_refine_in_zones``): how many refine, how many by zones, the total
    quads and time of each way.
+4. The lake sample at the bench's size and the real maps of ``tests/data/maps`` (GSHHG at
+   natural resolution) at extent / 80, / 160 and / 320: quads, how it refined, the share of the
+   curves' length meshed finer, the boundary's size (the length-weighted median boundary edge
+   over the asked size; an unrefined mesh gives about 0.5) and the time of one run.
 """
 
 from __future__ import annotations
@@ -124,14 +128,51 @@ def random_holes(n: int) -> None:
     )
 
 
+def boundary_size(mesh, size: float) -> float:
+    """Half of the boundary length lies on edges shorter than this, over ``size``."""
+    e = mesh.boundary_edges
+    length = np.sort(np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1))
+    cum = np.cumsum(length)
+    return float(length[np.searchsorted(cum, cum[-1] / 2)] / size)
+
+
+def maps() -> None:
+    print("\n| domain | size | refinement | quads | refined share | boundary size / s | time (s) |")
+    print("|---|---|---|---:|---:|---:|---:|")
+    lake = core.Domain.load(ROOT / "samples" / "lake.json").validated()
+    rows = [("lake", lake, lake.extent / 514)]
+    for path in sorted((ROOT / "tests" / "data" / "maps").glob("*.json")):
+        domain = core.Domain.load(path).validated()
+        rows += [(path.stem, domain, domain.extent / k) for k in (80, 160, 320)]
+    for name, domain, size in rows:
+        total = sum(
+            np.linalg.norm(np.diff(np.vstack([c, c[:1]]), axis=0), axis=1).sum()
+            for c in domain.arrangement.chains
+        )
+        for zones in (True, False):
+            try:
+                mesh, dt = run(domain, size, zones)
+            except core.QuadMeshError as err:
+                print(f"| {name} | {size:.4g} | {'auto' if zones else 'bands'} | refused: {err} |")
+                continue
+            print(
+                f"| {name} | {size:.4g} | {mesh.stats.get('refinement', '-')} | {mesh.n_quads:,} | "
+                f"{mesh.stats['refined_length'] / total:.2f} | {boundary_size(mesh, size):.3f} | "
+                f"{dt:.2f} |"
+            )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--random", type=int, default=40, help="random holes to mesh")
+    parser.add_argument("--maps", action="store_true", help="only the lake and the real maps")
     args = parser.parse_args()
     logging.disable(logging.WARNING)
-    strips()
-    dumbbells()
-    random_holes(args.random)
+    if not args.maps:
+        strips()
+        dumbbells()
+        random_holes(args.random)
+    maps()
 
 
 if __name__ == "__main__":
