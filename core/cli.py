@@ -19,7 +19,14 @@ from .errors import QuadMeshError
 from .export import SIMULATION_SUFFIXES, write_simulation
 from .mesh import ORIGIN_NAMES, QuadMesh
 from .pipeline import quad_mesh
-from .quality import boundary_size, corner_angles, quality, table_row
+from .quality import (
+    VERDICT_ACCEPTABLE,
+    boundary_size,
+    corner_angles,
+    quality,
+    table_row,
+    verdict_summary,
+)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -104,8 +111,23 @@ def _print_report(mesh: QuadMesh, out) -> None:
             f"({half / asked:.2f} of the size asked; 0.5 where nothing refined)",
             file=out,
         )
+    if mesh.n_quads:
+        _print_verdict(mesh, out)
+    if mesh.stats:
         times = [(k[2:], v) for k, v in mesh.stats.items() if k.startswith("t_")]
         print("timings: " + ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in times), file=out)
+
+
+def _print_verdict(mesh: QuadMesh, out) -> None:
+    """Verdict's metrics: min, mean, max and the share of quads in its acceptable range."""
+    print("Verdict metrics (min / mean / max, acceptable range: share of quads in it):", file=out)
+    for name, (lo, mean, hi, outside) in verdict_summary(mesh).items():
+        a, b = VERDICT_ACCEPTABLE[name]
+        print(
+            f"  {name.replace('_', ' ')}: {lo:.4g} / {mean:.4g} / {hi:.4g}, "
+            f"[{a:g}, {b:g}]: {1.0 - outside:.1%}",
+            file=out,
+        )
 
 
 def main(argv: list[str] | None = None) -> int:

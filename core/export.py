@@ -30,8 +30,9 @@ import shapely
 from . import tolerances as tol
 from .domain import ValidDomain
 from .errors import InvalidOptionError
-from .geometry import components, corner_angles
+from .geometry import components
 from .mesh import QuadMesh
+from .quality import verdict_metrics
 
 #: Output suffixes this module writes.
 SIMULATION_SUFFIXES = (".msh", ".vtu", ".inp", ".xdmf")
@@ -114,13 +115,10 @@ def _hanging_curve_edges(mesh: QuadMesh, domain: ValidDomain, candidates: np.nda
 
 
 def quad_measures(mesh: QuadMesh) -> dict:
-    """Per quad: ``min_angle`` (degrees) and ``scaled_jacobian`` (the least sine of its corner
-    angles: Verdict's quad scaled Jacobian, in [−1, 1], 1 for a rectangle)."""
-    ang = corner_angles(mesh.corners())
-    return {
-        "min_angle": ang.min(axis=1),
-        "scaled_jacobian": np.sin(np.radians(ang)).min(axis=1),
-    }
+    """Per quad: ``min_angle`` (degrees) and ``scaled_jacobian`` (Verdict's: the least sine of
+    its corner angles, 1 for a rectangle; ``quality.verdict_metrics``)."""
+    metrics = verdict_metrics(mesh.corners())
+    return {key: metrics[key] for key in ("min_angle", "scaled_jacobian")}
 
 
 def write_simulation(

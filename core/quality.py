@@ -1,4 +1,5 @@
-"""Mesh quality: the paper's Table-1 figures, histograms and irregular vertices (paper 4).
+"""Mesh quality: the paper's Table-1 figures, histograms and irregular vertices (paper 4), and
+the metrics simulation people check (Verdict's, as VTK, ParaView and Cubit compute them).
 
 All metrics are vectorised over the ``(F, 4, 2)`` quad soup and return ``(F,)`` or ``(F, 4)``
 arrays. θ are interior angles in degrees; α is an element's shortest over its longest edge.
@@ -85,3 +86,64 @@ def table_row(q: dict) -> str:
         f"v={q['v']} E={q['E']} theta_min={q['theta_min']:.2f} theta_max={q['theta_max']:.2f} "
         f"alpha_min={q['alpha_min']:.3f} alpha_avg={q['alpha_avg']:.3f}"
     )
+
+
+#: Verdict's quad metrics (the definitions of Sandia's Verdict library, which VTK, ParaView and
+#: Cubit use) and the ranges its manual calls acceptable.
+VERDICT_ACCEPTABLE = {
+    "scaled_jacobian": (0.3, 1.0),
+    "aspect_ratio": (1.0, 1.3),
+    "skew": (0.0, 0.5),
+    "taper": (0.0, 0.7),
+    "min_angle": (45.0, 90.0),
+    "max_angle": (90.0, 135.0),
+}
+
+
+def verdict_metrics(corners: np.ndarray) -> dict:
+    """Per quad of ``corners (F, 4, 2)``, Verdict's definitions:
+
+    - ``scaled_jacobian``: the least, over the corners, of the cross product of the two edges
+      leaving it over their lengths (the sine of the corner angle; 1 for a rectangle, ≤ 0
+      where a quad folds);
+    - ``aspect_ratio``: ½ · longest edge · perimeter / (|e0 × e1| + |e2 × e3|) (1 for a square);
+    - ``skew``: |cos| of the angle between the principal axes X1 = P1 + P2 − P0 − P3 and
+      X2 = P2 + P3 − P0 − P1 (0 for a rectangle);
+    - ``taper``: |P0 − P1 + P2 − P3| / min(|X1|, |X2|) (0 for a parallelogram);
+    - ``min_angle``, ``max_angle``: degrees.
+    """
+    p0, p1, p2, p3 = (corners[:, k] for k in range(4))
+    edges = np.roll(corners, -1, axis=1) - corners
+    length = np.linalg.norm(edges, axis=2)
+    ang = corner_angles(corners)
+    sine = np.sin(np.radians(ang))
+    cross01 = np.abs(_cross(edges[:, 0], edges[:, 1]))
+    cross23 = np.abs(_cross(edges[:, 2], edges[:, 3]))
+    x1, x2 = p1 + p2 - p0 - p3, p2 + p3 - p0 - p1
+    n1, n2 = np.linalg.norm(x1, axis=1), np.linalg.norm(x2, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        skew = np.abs(np.einsum("ij,ij->i", x1, x2)) / (n1 * n2)
+        taper = np.linalg.norm(p0 - p1 + p2 - p3, axis=1) / np.minimum(n1, n2)
+        aspect = 0.5 * length.max(axis=1) * length.sum(axis=1) / (cross01 + cross23)
+    return {
+        "scaled_jacobian": sine.min(axis=1),
+        "aspect_ratio": aspect,
+        "skew": skew,
+        "taper": taper,
+        "min_angle": ang.min(axis=1),
+        "max_angle": ang.max(axis=1),
+    }
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    return u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+
+
+def verdict_summary(mesh: QuadMesh) -> dict:
+    """Per Verdict metric: ``(min, mean, max, share of quads outside its acceptable range)``."""
+    out = {}
+    for name, value in verdict_metrics(mesh.corners()).items():
+        lo, hi = VERDICT_ACCEPTABLE[name]
+        outside = float(np.mean((value < lo - 1e-9) | (value > hi + 1e-9))) if len(value) else 0.0
+        out[name] = (float(value.min()), float(value.mean()), float(value.max()), outside)
+    return out
