@@ -74,6 +74,12 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--grading", type=int, default=1)
     m.add_argument("--sharp-angle", type=float, default=30.0)
     m.add_argument("--min-size", type=float, default=None)
+    m.add_argument(
+        "--max-size",
+        type=float,
+        default=None,
+        help="no cell (so no quad) wider than this inside the domain (>= size; default graded)",
+    )
     m.add_argument("--max-elements", type=int, default=5_000_000)
     r = sub.add_parser("report", help="print the Table-1 figures of a mesh JSON file")
     r.add_argument("mesh")
@@ -144,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
                 grading=args.grading,
                 sharp_angle=args.sharp_angle,
                 min_size=args.min_size,
+                max_size=args.max_size,
                 max_elements=args.max_elements,
             )
             if Path(args.output).suffix.lower() in SIMULATION_SUFFIXES:

@@ -38,6 +38,7 @@ class Settings:
     refinement: str
     min_size: float
     max_elements: int
+    max_size: float | None = None
 
     @classmethod
     def checked(cls, dom: ValidDomain, size: float | None, **options) -> Settings:
@@ -50,7 +51,7 @@ class Settings:
             size=float(size),
             **{**options, "min_size": size / 64.0 if min_size is None else min_size},
         )
-        estimate = estimated_quads(dom, size)
+        estimate = estimated_quads(dom, size, max_size=settings.max_size)
         if estimate > settings.max_elements:
             raise TooManyElementsError(
                 f"size {size:.6g} would give about {estimate:,.0f} quads, more than max_elements="
@@ -80,6 +81,14 @@ def _check_options(dom: ValidDomain, size, options: dict) -> None:
         raise InvalidOptionError(f"sharp_angle must be in (0, 180) degrees, got {sharp_angle!r}")
     if min_size is not None and not (0 < min_size <= size):
         raise InvalidOptionError(f"min_size must be in (0, size], got {min_size!r}")
+    max_size = options.get("max_size")
+    if max_size is not None and not (
+        isinstance(max_size, (int, float)) and math.isfinite(max_size) and max_size >= size
+    ):
+        raise InvalidOptionError(
+            f"max_size must be a number at least size ({size:.6g}): no cell is smaller than the "
+            f"boundary's, got {max_size!r}"
+        )
     if options["max_elements"] < 1:
         raise InvalidOptionError(f"max_elements must be positive, got {options['max_elements']!r}")
     if options["quality"] not in ("paper", "tilt"):
@@ -90,19 +99,27 @@ def _check_options(dom: ValidDomain, size, options: dict) -> None:
         )
 
 
-def estimated_quads(dom: ValidDomain, size: float, refined_length: float | None = None) -> float:
+def estimated_quads(
+    dom: ValidDomain,
+    size: float,
+    refined_length: float | None = None,
+    max_size: float | None = None,
+) -> float:
     """A generous estimate of the quad count, from the curves' length and the enclosed area.
 
     A boundary cell (length / size) carries its own subdivided quads, about two template
     cells beside it and the graded rings behind (a count growing with the log of area /
     (length × size)); 16 per cell and a generous log term stay above every mesh the core makes
     (docs/design.md section 10). ``refined_length`` is the sum of
-    each curve's length times 2**(its halvings of ``size``), when refinement is local.
+    each curve's length times 2**(its halvings of ``size``), when refinement is local. With
+    ``max_size`` every cell inside is at most that wide: add two quads per such cell of the
+    area (a template cell beside a finer one makes up to two more).
     """
     length = dom.perimeter if refined_length is None else refined_length
     per_length = length / size
     depth = math.log2(1.0 + dom.area / max(dom.perimeter * size, 1e-300))
-    return 16.0 * per_length * (1.0 + 0.1 * depth)
+    graded = 16.0 * per_length * (1.0 + 0.1 * depth)
+    return graded if max_size is None else graded + 2.0 * dom.area / max_size**2
 
 
 class StageTimer:

@@ -48,6 +48,7 @@ def quad_mesh(
     quality: str = "paper",
     refinement: str = "auto",
     min_size: float | None = None,
+    max_size: float | None = None,
     max_elements: int = 5_000_000,
     progress: Callable[[str, float], bool | None] | None = None,
 ) -> QuadMesh:
@@ -80,6 +81,10 @@ def quad_mesh(
     min_size : float, optional
         Smallest cell size refinement may reach (default s / 64); it stops early at
         ``max_elements``. ``stats["refinement"]`` says how it refined.
+    max_size : float, optional
+        No quadtree cell inside the domain wider than this (≥ ``size``), so no quad either:
+        ``max_size = size`` makes every cell the boundary cell size (for a solver that needs
+        the interior as fine as the boundary). Default: graded, cells grow away from the curves.
     max_elements : int
         Refuse, before any work, a request estimated to exceed this many quads.
     progress : callable(stage, fraction), optional
@@ -89,7 +94,7 @@ def quad_mesh(
     dom = domain if isinstance(domain, ValidDomain) else domain.validated(fill)
     t_validate = time.perf_counter() - t_start
     options = dict(repel=repel, delta=delta, grading=grading, sharp_angle=sharp_angle)
-    options.update(quality=quality, refinement=refinement, min_size=min_size)
+    options.update(quality=quality, refinement=refinement, min_size=min_size, max_size=max_size)
     settings = Settings.checked(dom, size, max_elements=max_elements, **options)
     job = _job(dom, settings, StageTimer(progress))
     result, refinement_stats = _mesh(job)

@@ -105,16 +105,21 @@ def build(grid: Grid, required: np.ndarray, grading: int = 1) -> Leaves:
 
 
 def build_leveled(
-    grid: Grid, required: dict[int, np.ndarray], grading: int = 1
+    grid: Grid,
+    required: dict[int, np.ndarray],
+    grading: int = 1,
+    at_most: tuple[int, np.ndarray] | None = None,
 ) -> tuple[Leaves, dict[int, np.ndarray]]:
     """Build the strongly balanced tree with required leaves at several levels.
 
     ``required[k]`` are ``(m, 2)`` cells of level k, in units of that level's cells (cell
     ``(i, j)`` of level k has its lower-left corner at ``(i, j) * 2**k`` finest units). Each
     required cell's parent is split, so the cell exists; it is a leaf unless a finer required
-    cell nearby forces it to split too (grading). Returns the leaves and, per level, the keys of
-    the required cells that were split (empty where every required cell is a leaf): the caller
-    must resolve those (local refinement makes the coarser cells finer, ``pipeline``).
+    cell nearby forces it to split too (grading). ``at_most = (k, cells)``: these level-k cells
+    exist too (their parents split) but may split further — a largest cell size, which the
+    grading rings then keep balanced. Returns the leaves and, per level, the keys of the
+    required cells that were split (empty where every required cell is a leaf): the caller must
+    resolve those (local refinement makes the coarser cells finer, ``pipeline``).
     """
     if grading < 1:
         raise ValueError("grading must be >= 1")
@@ -122,11 +127,17 @@ def build_leveled(
     for k, cells in required.items():
         cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
         want[k] = np.unique(pack(cells[:, 0], cells[:, 1]))
+    exist = dict(want)
+    if at_most is not None:
+        k, cells = at_most
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        keys = pack(cells[:, 0], cells[:, 1])
+        exist[k] = np.union1d(exist[k], keys) if k in exist else np.unique(keys)
     split = {}
     for k in range(0, grid.levels):
         parts = []
-        if k in want:
-            wx, wy = unpack(want[k])
+        if k in exist:
+            wx, wy = unpack(exist[k])
             parts.append(pack(wx // 2, wy // 2))
         if k >= 1 and len(split[k]):
             cx, cy = unpack(split[k])
