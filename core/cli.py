@@ -1,4 +1,4 @@
-"""Command line: ``python -m core mesh DOMAIN.(json|svg) --size S -o OUT``.
+"""Command line: ``python -m core mesh DOMAIN.(json|svg|dxf) --size S -o OUT``.
 
 ``OUT`` is ``.json``, ``.obj`` or ``.png``, or a solver's format with named groups
 (``.msh``, ``.vtu``, ``.inp``, ``.xdmf``: ``export.py``).
@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 from .domain import Domain
-from .errors import QuadMeshError
+from .errors import QuadMeshError, QuadMeshWarning
 from .export import SIMULATION_SUFFIXES, write_simulation
 from .mesh import ORIGIN_NAMES, QuadMesh
 from .pipeline import quad_mesh
@@ -35,7 +36,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="command", required=True)
     m = sub.add_parser("mesh", help="mesh a domain file")
-    m.add_argument("domain", help="domain file (.json or .svg)")
+    m.add_argument("domain", help="domain file (.json, .svg or .dxf)")
     m.add_argument(
         "--size", type=float, default=None, help="boundary cell size (default extent/40)"
     )
@@ -136,11 +137,24 @@ def _print_verdict(mesh: QuadMesh, out) -> None:
         )
 
 
+def _loaded(path: str) -> Domain:
+    """The domain file, with what the reader left out (``QuadMeshWarning``) told on stderr."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", QuadMeshWarning)
+        domain = Domain.load(path)
+    for w in caught:
+        if issubclass(w.category, QuadMeshWarning):
+            print(f"warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    return domain
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.command == "mesh":
-            domain = Domain.load(args.domain).validated(args.fill)
+            domain = _loaded(args.domain).validated(args.fill)
             mesh = quad_mesh(
                 domain,
                 args.size,

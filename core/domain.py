@@ -37,6 +37,7 @@ from shapely.validation import make_valid
 from . import tolerances as tol
 from .arrangement import Arrangement
 from .arrangement import build as build_arrangement
+from .dxf import read_dxf
 from .errors import InvalidDomainError, InvalidOptionError
 from .fonts import read_text_curves
 from .svg import read_svg_curves
@@ -111,6 +112,14 @@ class Domain:
         return cls(curves=tuple(Curve(points, closed) for points, closed in pieces))
 
     @classmethod
+    def from_dxf(cls, path: str | Path, flatness: float = 1e-3) -> Domain:
+        """Read a DXF drawing's outlines (``dxf.py``): closed entities and pieces drawn end to
+        end bound the domain, open ones are hanging curves, POINTs isolated points; curves
+        flattened within ``flatness`` × the drawing's extent."""
+        pieces, points = read_dxf(path, flatness)
+        return cls(curves=tuple(Curve(p, closed) for p, closed in pieces), points=points)
+
+    @classmethod
     def from_text(cls, text: str, font: str | Path, segments: int = 8) -> Domain:
         """The glyph outlines of ``text`` in a TrueType/OpenType ``font`` (em units; each
         Bézier flattened into ``segments`` chords, as Blender flattens text by its resolution)."""
@@ -121,13 +130,17 @@ class Domain:
 
     @classmethod
     def load(cls, path: str | Path) -> Domain:
-        """Read a domain file by its extension: ``.json`` or ``.svg``."""
+        """Read a domain file by its extension: ``.json``, ``.svg`` or ``.dxf``."""
         suffix = Path(path).suffix.lower()
         if suffix == ".json":
             return cls.from_json(path)
         if suffix == ".svg":
             return cls.from_svg(path)
-        raise InvalidDomainError(f"{path}: unknown domain format {suffix!r}; use .json or .svg")
+        if suffix == ".dxf":
+            return cls.from_dxf(path)
+        raise InvalidDomainError(
+            f"{path}: unknown domain format {suffix!r}; use .json, .svg or .dxf"
+        )
 
     def to_dict(self) -> dict:
         return {

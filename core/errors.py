@@ -30,3 +30,8 @@ class TooManyElementsError(QuadMeshError):
 
 class Cancelled(QuadMeshError):
     """The caller's progress callback asked to stop; nothing was produced."""
+
+
+class QuadMeshWarning(UserWarning):
+    """Input the core read only in part (entities of a DXF file it does not read, say): what
+    was left out, so that nothing is dropped silently."""

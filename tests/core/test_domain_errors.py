@@ -146,7 +146,7 @@ def test_bad_json(tmp_path):
 
 def test_unknown_format(tmp_path):
     with pytest.raises(InvalidDomainError, match="unknown domain format"):
-        Domain.load(tmp_path / "x.dxf")
+        Domain.load(tmp_path / "x.step")
 
 
 def test_errors_are_value_errors():
