@@ -3,31 +3,27 @@
 ``OUT`` is ``.json``, ``.obj`` or ``.png``, or a solver's format with named groups
 (``.msh``, ``.vtu``, ``.inp``, ``.xdmf``: ``export.py``).
 
-``--report`` prints the Table-1 row (v, E, θmin, θmax, αmin, αavg) and the time of each stage.
-``python -m core report MESH.json`` prints the same figures for a written mesh. On bad input the
-exit code is 2 and the error message goes to standard error.
+``--report`` prints the mesh's figures (``report.py``; ``--json`` as JSON), ``python -m core
+report MESH.json`` the same for a written mesh. A progress bar goes to stderr on a terminal
+(``--quiet``: none). Exit codes: 0 done, 2 bad input (the message says what and where), 1 an
+internal error.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import traceback
 import warnings
 from pathlib import Path
 
 from .domain import Domain
 from .errors import QuadMeshError, QuadMeshWarning
 from .export import SIMULATION_SUFFIXES, write_simulation
-from .mesh import ORIGIN_NAMES, QuadMesh
+from .mesh import QuadMesh
 from .pipeline import quad_mesh
-from .quality import (
-    VERDICT_ACCEPTABLE,
-    boundary_size,
-    corner_angles,
-    quality,
-    table_row,
-    verdict_summary,
-)
+from .report import ProgressBar, mesh_report, report_text
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -50,7 +46,13 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument(
         "--msh-version", choices=["4.1", "2.2"], default="4.1", help="Gmsh .msh file version"
     )
-    m.add_argument("--report", action="store_true", help="print the Table-1 row and stage timings")
+    m.add_argument(
+        "--report", action="store_true", help="print the mesh's figures (docs: README --report)"
+    )
+    m.add_argument("--json", action="store_true", help="with --report: print it as JSON")
+    m.add_argument(
+        "--quiet", action="store_true", help="no progress bar (none is drawn outside a terminal)"
+    )
     m.add_argument("--repel", choices=["grid", "normal"], default="grid")
     m.add_argument(
         "--fill",
@@ -84,57 +86,13 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--max-elements", type=int, default=5_000_000)
     r = sub.add_parser("report", help="print the Table-1 figures of a mesh JSON file")
     r.add_argument("mesh")
+    r.add_argument("--json", action="store_true", help="print the report as JSON")
     return p
 
 
-def _print_report(mesh: QuadMesh, out) -> None:
-    q = quality(mesh)
-    print(table_row(q), file=out)
-    print(f"irregular interior vertices: {q['irregular']}", file=out)
-    if mesh.origin is not None and mesh.n_quads:
-        ang = corner_angles(mesh.corners())
-        worst = int(mesh.origin[ang.min(axis=1).argmin()])
-        print(f"worst angle made by: {ORIGIN_NAMES[worst]}", file=out)
-    if mesh.stats:
-        st = mesh.stats
-        size_note = f"size used {mesh.size:.6g}"
-        if mesh.size < st.get("size_requested", mesh.size):
-            size_note += f" (refined from {st['size_requested']:.6g}"
-            size_note += f" by {st['refinement']})" if "refinement" in st else ")"
-        if st.get("size_finest", mesh.size) < mesh.size:
-            size_note += (
-                f", refined {st['refinements']}x to {st['size_finest']:.6g} near "
-                f"{st['refined_length']:.6g} of the curves' length"
-            )
-            if st.get("curve_length"):
-                size_note += f" ({st['refined_length'] / st['curve_length']:.1%})"
-            if "refinement" in st:  # zones around the places, or whole bands of curves
-                size_note += f" (by {st['refinement']})"
-        print(size_note, file=out)
-        half = boundary_size(mesh)
-        asked = st.get("size_requested", mesh.size)
-        print(
-            f"half of the boundary length is on edges up to {half:.6g} "
-            f"({half / asked:.2f} of the size asked; 0.5 where nothing refined)",
-            file=out,
-        )
-    if mesh.n_quads:
-        _print_verdict(mesh, out)
-    if mesh.stats:
-        times = [(k[2:], v) for k, v in mesh.stats.items() if k.startswith("t_")]
-        print("timings: " + ", ".join(f"{k} {v * 1000:.1f} ms" for k, v in times), file=out)
-
-
-def _print_verdict(mesh: QuadMesh, out) -> None:
-    """Verdict's metrics: min, mean, max and the share of quads in its acceptable range."""
-    print("Verdict metrics (min / mean / max, acceptable range: share of quads in it):", file=out)
-    for name, (lo, mean, hi, outside) in verdict_summary(mesh).items():
-        a, b = VERDICT_ACCEPTABLE[name]
-        print(
-            f"  {name.replace('_', ' ')}: {lo:.4g} / {mean:.4g} / {hi:.4g}, "
-            f"[{a:g}, {b:g}]: {1.0 - outside:.1%}",
-            file=out,
-        )
+def _print_report(mesh: QuadMesh, out, as_json: bool) -> None:
+    rep = mesh_report(mesh)
+    print(json.dumps(rep, indent=2) if as_json else report_text(rep), file=out)
 
 
 def _loaded(path: str) -> Domain:
@@ -151,34 +109,47 @@ def _loaded(path: str) -> Domain:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 done, 2 bad input or options (the message says what to change), 1 an
+    internal error (a bug: the message and the traceback go to stderr)."""
     args = _parser().parse_args(argv)
     try:
         if args.command == "mesh":
-            domain = _loaded(args.domain).validated(args.fill)
-            mesh = quad_mesh(
-                domain,
-                args.size,
-                repel=args.repel,
-                quality=args.quality,
-                refinement=args.refinement,
-                grading=args.grading,
-                sharp_angle=args.sharp_angle,
-                min_size=args.min_size,
-                max_size=args.max_size,
-                max_elements=args.max_elements,
-            )
-            if Path(args.output).suffix.lower() in SIMULATION_SUFFIXES:
-                write_simulation(mesh, domain, args.output, args.msh_version)
-            else:
-                mesh.write(args.output)
-            if args.report:
-                _print_report(mesh, sys.stdout)
+            _mesh_command(args)
         else:
-            _print_report(QuadMesh.from_json(args.mesh), sys.stdout)
-    except QuadMeshError as exc:
+            _print_report(QuadMesh.from_json(args.mesh), sys.stdout, args.json)
+    except (QuadMeshError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except OSError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except Exception as exc:  # noqa: BLE001 - a script must tell a bug from bad input
+        traceback.print_exc(file=sys.stderr)
+        print(f"internal error: {type(exc).__name__}: {exc} (please report it)", file=sys.stderr)
+        return 1
     return 0
+
+
+def _mesh_command(args) -> None:
+    domain = _loaded(args.domain).validated(args.fill)
+    bar = ProgressBar(sys.stderr) if not args.quiet else None
+    try:
+        mesh = quad_mesh(
+            domain,
+            args.size,
+            repel=args.repel,
+            quality=args.quality,
+            refinement=args.refinement,
+            grading=args.grading,
+            sharp_angle=args.sharp_angle,
+            min_size=args.min_size,
+            max_size=args.max_size,
+            max_elements=args.max_elements,
+            progress=bar,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    if Path(args.output).suffix.lower() in SIMULATION_SUFFIXES:
+        write_simulation(mesh, domain, args.output, args.msh_version)
+    else:
+        mesh.write(args.output)
+    if args.report:
+        _print_report(mesh, sys.stdout, args.json)

@@ -80,14 +80,6 @@ def quality(mesh: QuadMesh, bins: int = 36) -> dict:
     }
 
 
-def table_row(q: dict) -> str:
-    """One Table-1 line: v, E, θmin, θmax, αmin, αavg."""
-    return (
-        f"v={q['v']} E={q['E']} theta_min={q['theta_min']:.2f} theta_max={q['theta_max']:.2f} "
-        f"alpha_min={q['alpha_min']:.3f} alpha_avg={q['alpha_avg']:.3f}"
-    )
-
-
 #: Verdict's quad metrics (the definitions of Sandia's Verdict library, which VTK, ParaView and
 #: Cubit use) and the ranges its manual calls acceptable.
 VERDICT_ACCEPTABLE = {

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import io
 import json
 import subprocess
 import sys
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 
 import core
+from core import cli as cli_module
 from core.cli import main
 from core.geometry import components
 from core.mesh import TEMPLATE
@@ -150,3 +152,58 @@ def test_core_never_imports_blender():
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
                 names = [node.module.split(".")[0]]
             assert not banned & set(names), f"{path} imports {names}"
+
+
+def test_report_json_is_machine_readable(tmp_path, capsys):
+    """--report --json: one JSON object with the Table-1 figures, the sizes and the Verdict
+    metrics; `report --json` gives the same figures for a written mesh."""
+    out = tmp_path / "m.json"
+    args = ["mesh", str(sample_path("lshape")), "--size", "0.1", "-o", str(out)]
+    assert main([*args, "--report", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["E"] > 0 and 0 < rep["theta_min"] <= rep["theta_max"] < 180
+    assert rep["size_requested"] == 0.1 and 0.35 <= rep["boundary_size"] / 0.1 <= 0.65
+    assert set(rep["verdict"]) >= {"scaled_jacobian", "aspect_ratio", "skew", "taper"}
+    assert main(["report", str(out), "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["E"] == rep["E"] and again["verdict"] == rep["verdict"]
+
+
+def test_exit_codes_tell_bad_input_from_internal_errors(tmp_path, monkeypatch, capsys):
+    """2 for what the user can fix, 1 (with a traceback) for a bug."""
+    bad = tmp_path / "open.json"
+    bad.write_text(json.dumps({"curves": [{"points": [[0, 0], [1, 1]]}]}))
+    assert main(["mesh", str(bad), "-o", str(tmp_path / "o.json")]) == 2
+    assert capsys.readouterr().err.startswith("error: ")
+
+    def broken(*_args, **_kwargs):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli_module, "quad_mesh", broken)
+    code = main(["mesh", str(sample_path("square")), "-o", str(tmp_path / "o.json")])
+    err = capsys.readouterr().err
+    assert code == 1 and "internal error: RuntimeError: a bug" in err and "Traceback" in err
+
+
+class _Terminal(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_bar_on_a_terminal_only(monkeypatch, tmp_path):
+    """A bar on a terminal that never goes back, ends its line; nothing in a pipe or with
+    --quiet."""
+    tty = _Terminal()
+    monkeypatch.setattr(sys, "stderr", tty)
+    args = ["mesh", str(sample_path("flower")), "--size", "0.05", "-o", str(tmp_path / "f.json")]
+    assert main(args) == 0
+    frames = [f for f in tty.getvalue().split("\r") if f]
+    assert frames and all(f.startswith("[") for f in frames) and tty.getvalue().endswith("\n")
+    shown = [int(f.split("]")[1].split("%")[0]) for f in frames]
+    assert shown == sorted(shown) and shown[-1] == 100
+    quiet = _Terminal()
+    monkeypatch.setattr(sys, "stderr", quiet)
+    assert main([*args, "--quiet"]) == 0 and quiet.getvalue() == ""
+    pipe = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", pipe)
+    assert main(args) == 0 and pipe.getvalue() == ""
