@@ -30,6 +30,7 @@ from .geometry import corner_angles
 from .keys import NONGRID, KeyTable, pack, unpack
 from .mesh import TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, Leaves
+from .sizing import split_cells
 from .subdivide import polygon_centres, subdivide
 from .templates import template_quads
 from .transitions import (
@@ -127,26 +128,6 @@ def finish(job: MeshJob, levels: list[LevelCut], zones: Zones | None = None) -> 
     return Attempt.made(QuadMesh(vertices, quads, regions, edges, coarsest, stats, origin))
 
 
-def _largest_cells(job: MeshJob, grid: Grid) -> tuple[int, np.ndarray] | None:
-    """With ``max_size``: the level of the largest cells no wider than it, and those of its
-    cells whose centre is inside the domain (a cell that reaches the curves holds finer cut
-    cells, which split it anyway). None without."""
-    max_size = job.settings.max_size
-    if max_size is None:
-        return None
-    level = int(np.floor(np.log2(max_size / grid.size) + 1e-9))
-    if level >= grid.levels:
-        return None
-    width = grid.size * 2.0**level
-    x0, y0, x1, y1 = job.dom.bounds
-    lo = np.floor((np.array([x0, y0]) - grid.origin) / width).astype(np.int64)
-    hi = np.floor((np.array([x1, y1]) - grid.origin) / width).astype(np.int64)
-    ix, iy = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1), indexing="ij")
-    cells = np.column_stack([ix.ravel(), iy.ravel()])
-    inside = job.region_of(grid.origin + (cells + 0.5) * width) >= 0
-    return level, cells[inside]
-
-
 def _tree(job: MeshJob, levels, grid: Grid, finest: int, zones) -> Attempt[Leaves]:
     """The quadtree with every depth's subdivided cells and their side neighbours as leaves at
     their level (a neighbour meshed at another depth is a transition, not required)."""
@@ -162,7 +143,7 @@ def _tree(job: MeshJob, levels, grid: Grid, finest: int, zones) -> Attempt[Leave
         if zones is not None:
             nb = nb[zones.active(lc.depth, nb)]
         required[finest - lc.depth] = nb
-    at_most = _largest_cells(job, grid)
+    at_most = split_cells(job, grid)
     leaves, unmet = quadtree.build_leveled(grid, required, job.settings.grading, at_most)
     job.timer.lap("quadtree", 0.5)
     for level, keys in sorted(unmet.items(), reverse=True):

@@ -39,6 +39,7 @@ class Settings:
     min_size: float
     max_elements: int
     max_size: float | None = None
+    size_field: Callable[[np.ndarray], np.ndarray] | None = None
 
     @classmethod
     def checked(cls, dom: ValidDomain, size: float | None, **options) -> Settings:
@@ -52,6 +53,8 @@ class Settings:
             **{**options, "min_size": size / 64.0 if min_size is None else min_size},
         )
         estimate = estimated_quads(dom, size, max_size=settings.max_size)
+        if settings.size_field is not None:
+            estimate += _field_estimate(dom, settings)
         if estimate > settings.max_elements:
             raise TooManyElementsError(
                 f"size {size:.6g} would give about {estimate:,.0f} quads, more than max_elements="
@@ -59,6 +62,22 @@ class Settings:
                 f"{size * math.sqrt(estimate / settings.max_elements):.6g} or raise max_elements"
             )
         return settings
+
+
+def _field_estimate(dom: ValidDomain, settings: Settings, n: int = 64) -> float:
+    """Quads a size field adds, estimated from the field on an n × n grid over the domain's
+    box (two quads per cell of the size asked, as for ``max_size``)."""
+    x0, y0, x1, y1 = dom.bounds
+    gx, gy = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n), indexing="ij")
+    xy = np.column_stack([gx.ravel(), gy.ravel()])
+    inside = dom.region_locator()(xy) >= 0
+    if not inside.any():
+        return 0.0
+    from .sizing import asked_sizes
+
+    asked = np.maximum(asked_sizes(settings, xy[inside]), settings.size)
+    cell_area = (x1 - x0) * (y1 - y0) / n**2
+    return float(2.0 * np.sum(cell_area / asked**2))
 
 
 def _check_options(dom: ValidDomain, size, options: dict) -> None:
@@ -88,6 +107,11 @@ def _check_options(dom: ValidDomain, size, options: dict) -> None:
         raise InvalidOptionError(
             f"max_size must be a number at least size ({size:.6g}): no cell is smaller than the "
             f"boundary's, got {max_size!r}"
+        )
+    if options.get("size_field") is not None and not callable(options["size_field"]):
+        raise InvalidOptionError(
+            "size_field must be a function of (k, 2) points returning (k,) sizes, got "
+            f"{type(options['size_field']).__name__}"
         )
     if options["max_elements"] < 1:
         raise InvalidOptionError(f"max_elements must be positive, got {options['max_elements']!r}")

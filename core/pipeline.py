@@ -23,6 +23,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+import numpy as np
+
 from . import quadtree
 from . import tolerances as tol
 from .assemble import Refined, finish
@@ -49,6 +51,7 @@ def quad_mesh(
     refinement: str = "auto",
     min_size: float | None = None,
     max_size: float | None = None,
+    size_field: Callable[[np.ndarray], np.ndarray] | None = None,
     max_elements: int = 5_000_000,
     progress: Callable[[str, float], bool | None] | None = None,
 ) -> QuadMesh:
@@ -85,6 +88,10 @@ def quad_mesh(
         No quadtree cell inside the domain wider than this (≥ ``size``), so no quad either:
         ``max_size = size`` makes every cell the boundary cell size (for a solver that needs
         the interior as fine as the boundary). Default: graded, cells grow away from the curves.
+    size_field : callable((k, 2) points) -> (k,) sizes, optional
+        The largest cell size wanted at each point inside the domain (a refinement box, a size
+        growing with the distance to a feature), sampled at the quadtree cells' centres; never
+        below ``size``, combined with ``max_size`` by the minimum (``sizing.py``).
     max_elements : int
         Refuse, before any work, a request estimated to exceed this many quads.
     progress : callable(stage, fraction), optional
@@ -95,6 +102,7 @@ def quad_mesh(
     t_validate = time.perf_counter() - t_start
     options = dict(repel=repel, delta=delta, grading=grading, sharp_angle=sharp_angle)
     options.update(quality=quality, refinement=refinement, min_size=min_size, max_size=max_size)
+    options.update(size_field=size_field)
     settings = Settings.checked(dom, size, max_elements=max_elements, **options)
     job = _job(dom, settings, StageTimer(progress))
     result, refinement_stats = _mesh(job)

@@ -108,16 +108,16 @@ def build_leveled(
     grid: Grid,
     required: dict[int, np.ndarray],
     grading: int = 1,
-    at_most: tuple[int, np.ndarray] | None = None,
+    at_most: dict[int, np.ndarray] | None = None,
 ) -> tuple[Leaves, dict[int, np.ndarray]]:
     """Build the strongly balanced tree with required leaves at several levels.
 
     ``required[k]`` are ``(m, 2)`` cells of level k, in units of that level's cells (cell
     ``(i, j)`` of level k has its lower-left corner at ``(i, j) * 2**k`` finest units). Each
     required cell's parent is split, so the cell exists; it is a leaf unless a finer required
-    cell nearby forces it to split too (grading). ``at_most = (k, cells)``: these level-k cells
-    exist too (their parents split) but may split further — a largest cell size, which the
-    grading rings then keep balanced. Returns the leaves and, per level, the keys of the
+    cell nearby forces it to split too (grading). ``at_most[k]``: level-k cells that exist
+    too (their parents split) but may split further — the cells a largest size splits
+    (``sizing.py``), which the grading rings then keep balanced. Returns the leaves and, per level, the keys of the
     required cells that were split (empty where every required cell is a leaf): the caller must
     resolve those (local refinement makes the coarser cells finer, ``pipeline``).
     """
@@ -128,8 +128,7 @@ def build_leveled(
         cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
         want[k] = np.unique(pack(cells[:, 0], cells[:, 1]))
     exist = dict(want)
-    if at_most is not None:
-        k, cells = at_most
+    for k, cells in (at_most or {}).items():
         cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
         keys = pack(cells[:, 0], cells[:, 1])
         exist[k] = np.union1d(exist[k], keys) if k in exist else np.unique(keys)

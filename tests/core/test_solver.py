@@ -110,3 +110,50 @@ def test_max_size_caps_every_quad_and_keeps_the_angles(case, factor):
 def test_max_size_below_size_is_a_clear_error():
     with pytest.raises(core.QuadMeshError, match="max_size must be a number at least size"):
         core.quad_mesh(load("circle"), size=0.1, max_size=0.05)
+
+
+def _widths(mesh: core.QuadMesh) -> np.ndarray:
+    c = mesh.corners()
+    return (c.max(axis=1) - c.min(axis=1)).max(axis=1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_size_field_refines_a_box_and_nothing_else(seed):
+    """A refinement box of random place and size asking for cells of size s (1 elsewhere):
+    every quad well inside the box is at most s wide, the mesh keeps every invariant, the
+    graded mesh's angle range and is the graded mesh where the box asks for nothing finer; a
+    constant field is max_size."""
+    rng = np.random.default_rng(seed)
+    domain = load(["circle", "flower", "face"][seed % 3])
+    s = domain.extent / 40
+    centre = rng.uniform(-0.4, 0.4, 2) * domain.extent
+    half = rng.uniform(2, 6) * s
+
+    def box(xy):
+        inside = (np.abs(xy - centre) < half).all(axis=1)
+        return np.where(inside, s, 10.0 * domain.extent)
+
+    mesh = core.quad_mesh(domain, size=s, size_field=box)
+    assert_valid_mesh(mesh, domain)
+    centres = mesh.corners().mean(axis=1)
+    deep = (np.abs(centres - centre) < half - 2 * s).all(axis=1)
+    assert (_widths(mesh)[deep] <= s * (1 + 1e-9)).all()
+    graded = core.quad_mesh(domain, size=s)
+    a, b = corner_angles(graded.corners()), corner_angles(mesh.corners())
+    assert b.min() >= min(a.min(), 45.0) - 1e-6 and b.max() <= max(a.max(), 135.0) + 1e-6
+    assert mesh.n_quads >= graded.n_quads
+    constant = core.quad_mesh(domain, size=s, size_field=lambda xy: np.full(len(xy), 2 * s))
+    capped = core.quad_mesh(domain, size=s, max_size=2 * s)
+    assert np.array_equal(constant.quads, capped.quads)
+    assert np.array_equal(constant.vertices, capped.vertices)
+
+
+def test_size_field_never_goes_below_size_and_must_give_sizes():
+    domain = load("circle")
+    tiny = core.quad_mesh(domain, size=0.1, size_field=lambda xy: np.full(len(xy), 1e-6))
+    capped = core.quad_mesh(domain, size=0.1, max_size=0.1)
+    assert tiny.n_quads == capped.n_quads
+    with pytest.raises(core.QuadMeshError, match="one positive, finite size per point"):
+        core.quad_mesh(domain, size=0.1, size_field=lambda xy: np.ones(3))
+    with pytest.raises(core.QuadMeshError, match="size_field must be a function"):
+        core.quad_mesh(domain, size=0.1, size_field=0.5)

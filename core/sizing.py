@@ -1,0 +1,87 @@
+"""Size control inside the domain: ``max_size`` and a size field, as the cells the quadtree must
+split (paper 2.1's tree, made finer where the user asks).
+
+The paper grades the tree: cells double away from the curves. A solver often needs more: an
+upper bound on every cell (``max_size``), or sizes that vary over the domain — a refinement box,
+a size growing with the distance to a feature (``size_field(xy) -> sizes``). Both become, level
+by level from the root down, the cells that must split: a cell meeting the domain splits where
+the smallest size asked at its sample points (``SAMPLES``) is below its width. Its children then exist, as required
+cells would, but may split further (``quadtree.build_leveled``'s ``at_most``), and the grading
+rings keep the tree strongly balanced around them. Sizes are never asked below the boundary
+cell size ``size``: the curves' cells set the finest size (docs/simulation.md).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import shapely
+
+from .quadtree import Grid
+
+#: The size field is sampled on this many points a side of each cell (corners included): the
+#: smallest size among them decides whether the cell splits, so a refinement box narrower than
+#: a quarter of a cell can be missed at that level (give such a box as a field that grows away
+#: from it, as a distance does).
+SAMPLES = 5
+
+if TYPE_CHECKING:
+    from .level import MeshJob
+
+
+def split_cells(job: MeshJob, grid: Grid) -> dict[int, np.ndarray]:
+    """``{level: (k, 2) cells}`` of ``grid``'s tree (finest units) that must exist because a
+    coarser cell is wider than the size asked there; empty without ``max_size`` or a field."""
+    settings = job.settings
+    if settings.max_size is None and settings.size_field is None:
+        return {}
+    domain = job.memo.get("domain_area", lambda: _prepared(job))
+    floor = settings.size * (1.0 - 1e-9)
+    exist, cells = {}, np.array([[0, 0], [1, 0], [0, 1], [1, 1]], np.int64)
+    for level in range(grid.levels - 1, 0, -1):
+        width = grid.size * 2.0**level
+        if width <= floor:
+            break
+        lo = grid.origin + cells * width
+        cells = cells[shapely.intersects(shapely.box(*lo.T, *(lo + width).T), domain)]
+        asked = asked_sizes(settings, _samples(grid.origin + cells * width, width))
+        asked = asked.reshape(len(cells), -1).min(axis=1)
+        split = cells[np.maximum(asked, settings.size) < width * (1.0 - 1e-9)]
+        if len(split) == 0:
+            break
+        cells = (2 * split[:, None, :] + np.array([[0, 0], [1, 0], [0, 1], [1, 1]])).reshape(-1, 2)
+        exist[level - 1] = cells
+    return exist
+
+
+def _samples(lower_left: np.ndarray, width: float) -> np.ndarray:
+    """``(k * SAMPLES², 2)``: each cell's points on a SAMPLES × SAMPLES grid, corners included."""
+    t = np.linspace(0.0, 1.0, SAMPLES)
+    offsets = np.stack(np.meshgrid(t, t, indexing="ij"), axis=-1).reshape(-1, 2) * width
+    return (lower_left[:, None, :] + offsets[None, :, :]).reshape(-1, 2)
+
+
+def asked_sizes(settings, xy: np.ndarray) -> np.ndarray:
+    """``(k,)``: the largest cell size asked at each point."""
+    asked = np.full(len(xy), np.inf)
+    if settings.max_size is not None:
+        asked[:] = settings.max_size
+    if settings.size_field is not None and len(xy):
+        field = np.asarray(settings.size_field(xy), np.float64).reshape(-1)
+        if field.shape != (len(xy),) or not np.isfinite(field).all() or (field <= 0).any():
+            from .errors import InvalidOptionError
+
+            raise InvalidOptionError(
+                "size_field must return one positive, finite size per point: given "
+                f"{len(xy)} points it returned {field.shape[0]} values"
+                + ("" if field.shape != (len(xy),) else ", not all positive and finite")
+            )
+        asked = np.minimum(asked, field)
+    return asked
+
+
+def _prepared(job: MeshJob):
+    area = shapely.union_all(list(job.dom.arrangement.regions))
+    shapely.prepare(area)
+    return area
