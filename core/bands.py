@@ -107,14 +107,22 @@ class BandScope:
         return np.zeros(0, np.int64), np.zeros((0, 2))
 
 
-def mesh_by_bands(job: MeshJob, first: Attempt, failure: Attempt) -> Refined:
+def mesh_by_bands(
+    job: MeshJob, first: Attempt | None, failure: Attempt | None, asked=None
+) -> Refined:
     """Refine whole bands (items closer than ``BAND_GAP`` cells) where ``failure`` says, until
-    every depth is cut; raises where that passes ``min_size`` or ``max_elements``."""
+    every depth is cut; raises where that passes ``min_size`` or ``max_elements``. ``asked``:
+    the halvings each item starts at (the sizes given to curves and points; ``first`` and
+    ``failure`` are then None: nothing was cut yet)."""
     bands = bands_of(job)
-    depth = np.zeros(bands.n, np.int64)  # halvings of the cell size, per chain and point
-    cuts: dict[int, tuple[bytes, Attempt]] = {0: (np.ones(bands.n, bool).tobytes(), first)}
+    # halvings of the cell size, per chain and point
+    depth = np.zeros(bands.n, np.int64) if asked is None else np.asarray(asked, np.int64)
+    cuts: dict[int, tuple[bytes, Attempt]] = {}
+    if first is not None:
+        cuts[0] = (np.ones(bands.n, bool).tobytes(), first)
     while True:
-        depth = refined_bands(job, depth, failure)
+        if failure is not None:
+            depth = refined_bands(job, depth, failure)
 
         def plan(d, _levels, depth=depth):
             here = depth == d

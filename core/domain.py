@@ -40,6 +40,7 @@ from .arrangement import build as build_arrangement
 from .dxf import read_dxf
 from .errors import InvalidDomainError, InvalidOptionError
 from .fonts import read_text_curves
+from .sizing import size_hints
 from .svg import read_svg_curves
 
 log = logging.getLogger(__name__)
@@ -47,10 +48,12 @@ log = logging.getLogger(__name__)
 
 @dataclass(frozen=True)
 class Curve:
-    """One input curve: ``points`` is ``(n, 2) float64``; closed curves do not repeat point 0."""
+    """One input curve: ``points`` is ``(n, 2) float64``; closed curves do not repeat point 0.
+    ``size``: the boundary size wanted along it (finer than the mesh's ``size``; None: that)."""
 
     points: np.ndarray
     closed: bool = True
+    size: float | None = None
 
 
 @dataclass(frozen=True)
@@ -64,12 +67,15 @@ class Domain:
 
     curves: tuple = ()
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    point_sizes: np.ndarray | None = None  # (p,) the size wanted around each point; NaN: none
 
     def __post_init__(self) -> None:
         curves = tuple(_as_curve(c) for c in self.curves)
         object.__setattr__(self, "curves", curves)
         pts = np.asarray(self.points, dtype=np.float64).reshape(-1, 2)
         object.__setattr__(self, "points", pts)
+        sizes = np.full(len(pts), np.nan) if self.point_sizes is None else self.point_sizes
+        object.__setattr__(self, "point_sizes", np.asarray(sizes, np.float64).reshape(-1))
 
     # -- readers ------------------------------------------------------------------------------
     @classmethod
@@ -85,12 +91,18 @@ class Domain:
             if isinstance(c, dict):
                 if "points" not in c:
                     raise InvalidDomainError(f'curve {i} has no "points" list')
-                curves.append(
-                    Curve(_coords(c["points"], f"curve {i}"), bool(c.get("closed", True)))
-                )
+                points, closed = _coords(c["points"], f"curve {i}"), bool(c.get("closed", True))
+                curves.append(Curve(points, closed, _size(c.get("size"), f"curve {i}")))
             else:
                 curves.append(Curve(_coords(c, f"curve {i}"), True))
-        return cls(curves=tuple(curves), points=_coords(data.get("points", []), "points"))
+        raw = data.get("points", [])
+        sizes = [
+            _size(p.get("size"), f"point {k}") if isinstance(p, dict) else None
+            for k, p in enumerate(raw)
+        ]
+        xy = [p.get("point") if isinstance(p, dict) else p for p in raw]
+        point_sizes = np.array([np.nan if z is None else z for z in sizes], np.float64)
+        return cls(curves=tuple(curves), points=_coords(xy, "points"), point_sizes=point_sizes)
 
     @classmethod
     def from_json(cls, path: str | Path) -> Domain:
@@ -143,10 +155,15 @@ class Domain:
         )
 
     def to_dict(self) -> dict:
-        return {
-            "curves": [{"points": c.points.tolist(), "closed": c.closed} for c in self.curves],
-            "points": self.points.tolist(),
-        }
+        curves = [{"points": c.points.tolist(), "closed": c.closed} for c in self.curves]
+        for out, c in zip(curves, self.curves):
+            if c.size is not None:
+                out["size"] = c.size
+        points = [
+            {"point": p.tolist(), "size": float(h)} if np.isfinite(h) else p.tolist()
+            for p, h in zip(self.points, self.point_sizes)
+        ]
+        return {"curves": curves, "points": points}
 
     # -- geometry -----------------------------------------------------------------------------
     @property
@@ -194,6 +211,7 @@ class ValidDomain:
     open_curves: tuple = ()
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     kept: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    size_hints: tuple = ()  # (shapely geometry, size) of the curves and points given a size
 
     @property
     def area(self) -> float:
@@ -257,8 +275,18 @@ class ValidDomain:
 
 def _as_curve(c) -> Curve:
     if isinstance(c, Curve):
-        return Curve(np.asarray(c.points, dtype=np.float64).reshape(-1, 2), bool(c.closed))
+        points = np.asarray(c.points, dtype=np.float64).reshape(-1, 2)
+        return Curve(points, bool(c.closed), _size(c.size, "a curve"))
     return Curve(_coords(c, "curve"), True)
+
+
+def _size(size, what: str) -> float | None:
+    """A size given for ``what``: None, or a positive finite number."""
+    if size is None:
+        return None
+    if not (isinstance(size, (int, float)) and np.isfinite(size) and size > 0):
+        raise InvalidDomainError(f'{what}: "size" must be a positive number, got {size!r}')
+    return float(size)
 
 
 def _coords(pts, what: str) -> np.ndarray:
@@ -320,6 +348,7 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
         open_curves=tuple(opens),
         points=points,
         kept=kept,
+        size_hints=size_hints(domain.curves, domain.points, domain.point_sizes),
     )
 
 

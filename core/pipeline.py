@@ -31,10 +31,12 @@ from .assemble import Refined, finish
 from .bands import mesh_by_bands
 from .curves import Curves
 from .domain import Domain, ValidDomain
+from .errors import InvalidOptionError
 from .geometry import segment_tree
 from .level import Memo, MeshJob, cut_level
 from .mesh import QuadMesh
 from .options import Settings, StageTimer, estimated_quads
+from .sizing import item_depths
 from .zones import Zones, ZoneScope, angle_misses, mesh_by_zones
 
 
@@ -135,6 +137,11 @@ def _job(dom: ValidDomain, settings: Settings, timer: StageTimer) -> MeshJob:
 def _mesh(job: MeshJob) -> tuple[QuadMesh, dict]:
     """Steps 2–6 at the requested size; where they fail, step 7 (zones, else bands). Returns
     the mesh and the refinement's statistics."""
+    asked = item_depths(job, len(job.dom.arrangement.chains), np.reshape(job.dom.points, (-1, 2)))
+    if asked.any():  # curves or points given finer sizes: their bands start at those depths
+        _check_asked(job, asked)
+        refined = mesh_by_bands(job, None, None, asked)
+        return refined.mesh, refined.stats()
     first = cut_level(job, 0, ZoneScope(Zones(), None))
     failure, unrefined = first, None
     if first.ok:
@@ -151,7 +158,20 @@ def _mesh(job: MeshJob) -> tuple[QuadMesh, dict]:
     return refined.mesh, refined.stats()
 
 
-def estimate_elements(domain: Domain | ValidDomain, size: float | None = None) -> float:
-    """A generous estimate of the quads ``quad_mesh(domain, size)`` makes, before any work."""
+def _check_asked(job: MeshJob, asked: np.ndarray) -> None:
+    """The sizes given to curves and points within ``min_size``."""
+    finest = job.base.size / 2.0 ** int(asked.max())
+    if finest < job.settings.min_size * (1.0 - 1e-12):
+        raise InvalidOptionError(
+            f"a curve or point asks for size {finest:.6g}, below min_size "
+            f"{job.settings.min_size:.6g}: lower min_size, or give it a larger size"
+        )
+
+
+def estimate_elements(
+    domain: Domain | ValidDomain, size: float | None = None, max_size: float | None = None
+) -> float:
+    """A generous estimate of the quads ``quad_mesh(domain, size, max_size=...)`` makes,
+    before any work."""
     dom = domain if isinstance(domain, ValidDomain) else domain.validated()
-    return estimated_quads(dom, dom.extent / 40.0 if size is None else size)
+    return estimated_quads(dom, dom.extent / 40.0 if size is None else size, max_size=max_size)

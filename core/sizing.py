@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import shapely
 
+from . import tolerances as tol
 from .quadtree import Grid
 
 #: The size field is sampled on this many points a side of each cell (corners included): the
@@ -85,3 +86,44 @@ def _prepared(job: MeshJob):
     area = shapely.union_all(list(job.dom.arrangement.regions))
     shapely.prepare(area)
     return area
+
+
+def size_hints(curves, points: np.ndarray, point_sizes: np.ndarray) -> tuple:
+    """``(geometry, size)`` for every input curve and point given a size, as shapely geometry:
+    the arrangement nodes and splits the curves, so its chains find their size by where they
+    lie (``item_depths``)."""
+    hints = []
+    for c in curves:
+        if c.size is not None:
+            ring = np.vstack([c.points, c.points[:1]]) if c.closed else c.points
+            hints.append((shapely.linestrings(ring), c.size))
+    for xy, size in zip(points, point_sizes):
+        if np.isfinite(size):
+            hints.append((shapely.points(xy), float(size)))
+    return tuple(hints)
+
+
+def item_depths(job: MeshJob, n_chains: int, point_xy: np.ndarray) -> np.ndarray:
+    """``(n_chains + p,)``: halvings of ``size`` that each chain of the arrangement and each
+    isolated point asks for by its size hint (0 without one; a size above ``size`` asks for
+    nothing): a chain takes the smallest size of the hinted curves its middle lies on, a point
+    the size given it."""
+    hints = job.dom.size_hints
+    depth = np.zeros(n_chains + len(point_xy), np.int64)
+    if not hints:
+        return depth
+    chains = job.dom.arrangement.chains
+    # The middle of each chain's middle segment: never a junction, where other curves meet.
+    middles = [(c[len(c) // 2 - 1] + c[len(c) // 2]) / 2.0 for c in chains]
+    probes = np.concatenate([np.reshape(middles, (-1, 2)), point_xy])
+    geoms = np.array([g for g, _ in hints], dtype=object)
+    sizes = np.array([h for _, h in hints])
+    near = tol.ON_CURVE * 1e3 * job.dom.extent
+    tree = shapely.STRtree(geoms)
+    i, j = tree.query(shapely.points(probes), predicate="dwithin", distance=near)
+    want = np.full(len(probes), np.inf)
+    np.minimum.at(want, i, sizes[j])
+    asked = np.isfinite(want)
+    halvings = np.ceil(np.log2(job.settings.size / want[asked]) - 1e-9)
+    depth[asked] = np.maximum(halvings, 0).astype(np.int64)
+    return depth
