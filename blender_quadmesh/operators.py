@@ -13,6 +13,7 @@ thread.
 import math
 import threading
 import time
+from typing import NamedTuple
 
 import bpy
 
@@ -24,6 +25,17 @@ from .core.quality import min_angles, quality
 MODAL_FROM = 100_000
 
 
+class FillJob(NamedTuple):
+    """One selected input, read and validated: its outline, its domain, and the sizes in the
+    outline's own units (None: the core's default)."""
+
+    ob: object
+    outline: object
+    domain: object
+    size: float | None
+    max_size: float | None
+
+
 class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
     """Fill the selected curves, text and edge-loop meshes with all-quad meshes"""
 
@@ -32,6 +44,7 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     size: properties.size_property()
+    max_size: properties.max_size_property()
     repel: properties.repel_property()
     fill: properties.fill_property()
     quality: properties.quality_property()
@@ -46,7 +59,7 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
 
     # -- the three steps --------------------------------------------------------------------
     def _read(self, context):
-        """``[(object, outline, size)]`` for every selected input, or None after a report."""
+        """A ``FillJob`` for every selected input, or None after a report."""
         inputs = [ob for ob in context.selected_objects if ob.type in bridge.SUPPORTED]
         if not inputs:
             self.report({"ERROR"}, "Select curve, text or edge-loop mesh objects to fill")
@@ -61,13 +74,17 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
                 self.report({"ERROR"}, f"{ob.name}: {exc}")
                 return None
             size = self.size / outline.scale if self.size > 0 else None
-            jobs.append((ob, outline, domain, size))
+            if self.max_size > 0 and 0 < self.max_size < self.size:
+                self.report({"ERROR"}, "Max Element Size must be at least the Element Size")
+                return None
+            max_size = self.max_size / outline.scale if self.max_size > 0 else None
+            jobs.append(FillJob(ob, outline, domain, size, max_size))
         return jobs
 
     def _mesh(self, jobs, progress=None):
         """Mesh every job; raises the first core error (tagged with the object's name)."""
         results = []
-        for k, (ob, outline, domain, size) in enumerate(jobs):
+        for k, (ob, outline, domain, size, max_size) in enumerate(jobs):
 
             def report(stage, fraction, k=k):
                 return progress is None or progress((k + fraction) / len(jobs))
@@ -79,6 +96,7 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
                     repel=self.repel,
                     quality=self.quality,
                     grading=self.grading,
+                    max_size=max_size,
                     sharp_angle=math.degrees(self.sharp_angle),
                     max_elements=self.max_elements,
                     progress=report,
@@ -135,7 +153,7 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
         jobs = self._read(context)
         if jobs is None:
             return {"CANCELLED"}
-        estimate = sum(estimate_elements(d, s) for _, _, d, s in jobs)
+        estimate = sum(estimate_elements(j.domain, j.size, j.max_size) for j in jobs)
         if estimate < MODAL_FROM:
             return self.execute(context)
         self._jobs, self._start = jobs, time.perf_counter()

@@ -6,6 +6,7 @@ from .operators import OBJECT_OT_quadmesh_fill
 
 OPTIONS = (
     "size",
+    "max_size",
     "repel",
     "fill",
     "quality",

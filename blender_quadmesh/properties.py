@@ -10,15 +10,32 @@ REPEL_ITEMS = (
 )
 
 
-def size_property(**kw):
+def _length_property(name: str, description: str, **kw):
     return bpy.props.FloatProperty(
-        name="Element Size",
-        description="Boundary cell size; elements along the outline are about half of it. "
-        "0 picks 1/40 of the outline's extent",
+        name=name,
+        description=description,
         default=0.0,
         min=0.0,
         subtype="DISTANCE",
         unit="LENGTH",
+        **kw,
+    )
+
+
+def size_property(**kw):
+    return _length_property(
+        "Element Size",
+        "Boundary cell size; elements along the outline are about half of it. "
+        "0 picks 1/40 of the outline's extent",
+        **kw,
+    )
+
+
+def max_size_property(**kw):
+    return _length_property(
+        "Max Element Size",
+        "No face wider than this inside the outline (for simulation: the inside as fine as "
+        "the outline). 0 keeps the fill graded: faces grow away from the outline",
         **kw,
     )
 
@@ -93,6 +110,7 @@ def materials_property():
 
 class QuadMeshSettings(bpy.types.PropertyGroup):
     size: size_property()
+    max_size: max_size_property()
     repel: repel_property()
     fill: fill_property()
     quality: quality_property()

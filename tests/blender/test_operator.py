@@ -14,6 +14,7 @@ from .helpers import (
     assert_has_vertices,
     boundary_loops,
     face_regions,
+    faces_and_world_positions,
     quad_angles_and_area,
     snapshot,
 )
@@ -254,6 +255,7 @@ def test_three_objects_at_once(scene):
         ("non_planar", {}, "is not planar: its points are up to"),
         ("circle", {"size": 1e-4, "max_elements": 10_000}, "max_elements=10,000"),
         ("empty_text", {}, "no characters"),
+        ("circle", {"size": 0.2, "max_size": 0.1}, "Max Element Size must be at least"),
     ],
 )
 def test_errors_are_reported_and_nothing_changes(scene, make, kw, message):
@@ -307,3 +309,23 @@ def expected_boundary(ob):
     me.loops.foreach_get("edge_index", e)
     uses = np.bincount(e, minlength=len(me.edges))
     return int((uses == 1).sum()), int((uses == 2).sum())
+
+
+def test_max_element_size_caps_every_face(scene):
+    """For simulation: with Max Element Size = Element Size no face inside is wider than it,
+    all quads, and more of them than the graded fill; the input is unchanged."""
+    bpy.ops.curve.primitive_bezier_circle_add(radius=2.0)
+    circle = bpy.context.active_object
+    before = snapshot(bpy)[circle.name]
+    assert fill(size=0.2) == {"FINISHED"}
+    n_graded = len(bpy.context.active_object.data.polygons)
+    circle.select_set(True)
+    bpy.context.view_layer.objects.active = circle
+    assert fill(size=0.2, max_size=0.2) == {"FINISHED"}
+    capped = bpy.context.active_object
+    sizes, world, corners = faces_and_world_positions(capped)
+    assert np.all(sizes == 4)
+    q = world[corners.reshape(-1, 4)][:, :, :2]
+    assert (q.max(axis=1) - q.min(axis=1)).max() <= 0.2 * (1 + 1e-5)
+    assert len(sizes) > n_graded
+    assert snapshot(bpy)[circle.name] == before, "the input changed"
