@@ -11,7 +11,8 @@ curves.
 Writing: one new mesh object per input, in the input's collections and with its transform, built
 with bulk ``foreach_set`` writes (no per-element Python loops), with face attributes
 ``quadmesh_region`` (int) and ``quadmesh_quality`` (float, the face's smallest angle in degrees),
-and boundary and region-border edges marked sharp and as seams.
+boundary and region-border edges marked sharp and as seams, and a UV map "UVMap" (the outline's
+plane, its bounding box into [0, 1]² with the aspect kept).
 """
 
 from dataclasses import dataclass
@@ -245,6 +246,7 @@ def write_mesh(ob, outline: Outline, mesh, region_materials: bool = False):
     quality = me.attributes.new("quadmesh_quality", "FLOAT", "FACE")
     quality.data.foreach_set("value", min_angles(mesh).astype(np.float32))
     _mark_borders(me, mesh)
+    _uv_map(me, mesh)
     if region_materials:
         for r in np.unique(mesh.regions).tolist():
             mat = bpy.data.materials.get(f"QuadMesh region {r}") or bpy.data.materials.new(
@@ -261,6 +263,16 @@ def write_mesh(ob, outline: Outline, mesh, region_materials: bool = False):
         collection.objects.link(new)
     new.matrix_world = ob.matrix_world.copy()
     return new
+
+
+def _uv_map(me, mesh) -> None:
+    """A UV map "UVMap": the planar projection in the outline's plane, its bounding box mapped
+    into [0, 1]² with the aspect kept (the longer side spans [0, 1])."""
+    lo = mesh.vertices.min(axis=0)
+    span = float((mesh.vertices.max(axis=0) - lo).max()) or 1.0
+    uv = (mesh.vertices[mesh.quads.ravel()] - lo) / span
+    layer = me.uv_layers.new(name="UVMap")
+    layer.uv.foreach_set("vector", uv.astype(np.float32).ravel())
 
 
 def _mark_borders(me, mesh) -> None:

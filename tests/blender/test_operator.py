@@ -329,3 +329,35 @@ def test_max_element_size_caps_every_face(scene):
     assert (q.max(axis=1) - q.min(axis=1)).max() <= 0.2 * (1 + 1e-5)
     assert len(sizes) > n_graded
     assert snapshot(bpy)[circle.name] == before, "the input changed"
+
+
+def test_every_result_has_a_planar_uv_map(scene):
+    """A 2 × 1 rectangle drawn as an edge loop, rotated and moved: the result's "UVMap" is the
+    outline's plane with its box in [0, 1]² and the aspect kept (u spans 1, v a half), each
+    corner's UV the local position scaled and moved."""
+    bpy.ops.mesh.primitive_plane_add(size=1.0)
+    plane = bpy.context.active_object
+    plane.scale = (2.0, 1.0, 1.0)
+    bpy.ops.object.transform_apply(scale=True)
+    plane.rotation_euler = (0.3, 0.0, 0.7)
+    plane.location = (1.0, 2.0, 3.0)
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.delete(type="ONLY_FACE")
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert fill(size=0.1) == {"FINISHED"}
+    new = bpy.context.active_object
+    me = new.data
+    assert [layer.name for layer in me.uv_layers] == ["UVMap"]
+    uv = np.empty(len(me.loops) * 2, np.float32)
+    me.uv_layers["UVMap"].uv.foreach_get("vector", uv)
+    uv = uv.reshape(-1, 2)
+    assert uv.min() >= -1e-6 and uv.max() <= 1 + 1e-6
+    span = uv.max(axis=0) - uv.min(axis=0)
+    assert max(span) == pytest.approx(1.0, abs=1e-5) and min(span) == pytest.approx(0.5, abs=1e-5)
+    co = np.empty(len(me.vertices) * 3)
+    me.vertices.foreach_get("co", co)
+    corners = np.empty(len(me.loops), np.int64)
+    me.loops.foreach_get("vertex_index", corners)
+    local = co.reshape(-1, 3)[corners][:, :2]  # the plane's own xy (it lies in local z = 0)
+    fit, *_ = np.linalg.lstsq(np.column_stack([local, np.ones(len(local))]), uv, rcond=None)
+    assert np.allclose(np.column_stack([local, np.ones(len(local))]) @ fit, uv, atol=1e-5)
