@@ -54,6 +54,26 @@ class Outline:
     scale: float
 
 
+def open_outline_message(ob, curves) -> str:
+    """What to tell the user when nothing of ``ob`` is closed, in Blender's terms; ``curves``
+    are the open curves' indices, in the order ``read_outline`` read them (a curve's splines,
+    where all are Bézier or poly)."""
+    if ob.type == "MESH":
+        return (
+            f"{ob.name}: nothing to fill: its edges form no closed loop. Close the outline "
+            "(in Edit Mode select its two ends and press F), then fill again"
+        )
+    simple = ob.type == "CURVE" and all(sp.type in ("BEZIER", "POLY") for sp in ob.data.splines)
+    which = ", ".join(str(c + 1) for c in curves[:3]) if simple else ""
+    splines = f"spline {which} is" if len(curves) == 1 else f"splines {which} are"
+    what = splines if which else "its splines are"
+    return (
+        f"{ob.name}: nothing to fill: {what} open (not cyclic). Make a spline cyclic to fill "
+        "it (Edit Mode: Curve > Toggle Cyclic, Alt+C); an open spline is carried as a line "
+        "only inside a closed one"
+    )
+
+
 def read_outline(ob, depsgraph) -> Outline:
     """Read ``ob`` (CURVE, FONT or MESH) as a planar outline; raise a core error if unusable."""
     points = np.zeros((0, 3))

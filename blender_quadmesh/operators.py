@@ -18,7 +18,7 @@ from typing import NamedTuple
 import bpy
 
 from . import bridge, properties
-from .core import QuadMeshError, estimate_elements, quad_mesh
+from .core import OpenCurvesError, QuadMeshError, estimate_elements, quad_mesh
 from .core.quality import min_angles, quality
 
 #: From this many estimated quads on, a fill started from the UI runs modal and can be cancelled.
@@ -70,6 +70,9 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
             try:
                 outline = bridge.read_outline(ob, depsgraph)
                 domain = outline.domain.validated(self.fill)
+            except OpenCurvesError as exc:
+                self.report({"ERROR"}, bridge.open_outline_message(ob, exc.curves))
+                return None
             except QuadMeshError as exc:
                 self.report({"ERROR"}, f"{ob.name}: {exc}")
                 return None

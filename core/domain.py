@@ -38,7 +38,7 @@ from . import tolerances as tol
 from .arrangement import Arrangement
 from .arrangement import build as build_arrangement
 from .dxf import read_dxf
-from .errors import InvalidDomainError, InvalidOptionError
+from .errors import InvalidDomainError, InvalidOptionError, OpenCurvesError
 from .fonts import read_text_curves
 from .sizing import size_hints
 from .svg import read_svg_curves
@@ -398,10 +398,11 @@ def _valid_curves(domain: Domain, merge: float, grid: float, extent: float):
             f"{np.linalg.norm(domain.curves[i].points[-1] - domain.curves[i].points[0]):.6g} apart)"
             for i in open_curve[:3]
         )
-        raise InvalidDomainError(
+        raise OpenCurvesError(
             f"nothing to mesh: {gaps}; only closed loops bound a domain (open curves are "
             'carried inside one). Close a curve, or mark it "closed": true if its last point '
-            "should connect to its first"
+            "should connect to its first",
+            open_curve,
         )
     return loops, opens, open_curve
 

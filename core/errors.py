@@ -16,6 +16,15 @@ class InvalidDomainError(QuadMeshError):
     """The domain's curves or points are malformed (NaN, too few points, self-crossing, ...)."""
 
 
+class OpenCurvesError(InvalidDomainError):
+    """No curve is closed, so nothing bounds a domain; ``curves`` are the open ones' indices
+    (for a caller that tells its user in its own terms: splines, edge chains)."""
+
+    def __init__(self, message: str, curves=()):
+        super().__init__(message)
+        self.curves = tuple(int(c) for c in curves)
+
+
 class InvalidOptionError(QuadMeshError):
     """An option is out of range or inconsistent with the domain."""
 

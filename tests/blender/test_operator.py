@@ -251,7 +251,8 @@ def test_three_objects_at_once(scene):
     "make,kw,message",
     [
         ("nothing", {}, "Select curve, text or edge-loop mesh"),
-        ("open_curve", {}, "is open"),
+        ("open_curve", {}, r"BézierCurve: nothing to fill: spline 1 is open \(not cyclic\)\. Make"),
+        ("open_edges", {}, "its edges form no closed loop"),
         ("non_planar", {}, "is not planar: its points are up to"),
         ("circle", {"size": 1e-4, "max_elements": 10_000}, "max_elements=10,000"),
         ("empty_text", {}, "no characters"),
@@ -261,6 +262,13 @@ def test_three_objects_at_once(scene):
 def test_errors_are_reported_and_nothing_changes(scene, make, kw, message):
     if make == "open_curve":
         bpy.ops.curve.primitive_bezier_curve_add()
+    elif make == "open_edges":
+        me = bpy.data.meshes.new("chain")
+        me.from_pydata([(0, 0, 0), (1, 0, 0), (1, 1, 0)], [(0, 1), (1, 2)], [])
+        ob = bpy.data.objects.new("chain", me)
+        bpy.context.collection.objects.link(ob)
+        ob.select_set(True)
+        bpy.context.view_layer.objects.active = ob
     elif make == "non_planar":
         bpy.ops.curve.primitive_bezier_circle_add()
         bpy.context.active_object.data.splines[0].bezier_points[0].co.z = 0.5

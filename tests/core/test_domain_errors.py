@@ -203,3 +203,18 @@ def test_estimate_is_generous():
     d = Domain(curves=[circle()]).validated()
     for size in (0.2, 0.05):
         assert core.estimate_elements(d, size) >= core.quad_mesh(d, size=size).n_quads
+
+
+def test_open_curves_error_names_the_open_curves():
+    """Nothing closed: the error says which curves are open, by index, for callers that tell
+    their users in their own terms (the add-on names splines)."""
+    d = Domain(
+        curves=[
+            core.Curve(np.array([[0, 0], [1, 0], [1, 1.0]]), False),
+            core.Curve(np.array([[2, 0], [3, 0.0]]), False),
+        ]
+    )
+    with pytest.raises(core.OpenCurvesError, match="curve 0 is open") as info:
+        d.validated()
+    assert info.value.curves == (0, 1)
+    assert isinstance(info.value, InvalidDomainError)
