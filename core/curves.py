@@ -129,6 +129,12 @@ class Curves:
             np.searchsorted(vertex_chain, np.arange(len(arr.chains))),
         )
 
+    def sharp(self, sharp_angle: float) -> np.ndarray:
+        """``(V,) bool``: the vertices turning by more than ``sharp_angle`` (chain ends turn by
+        infinity: junctions and free ends are among them) and the vertices at input points —
+        the candidates ``kept`` thins at a cell size."""
+        return (self.turn > sharp_angle) | self.on_point
+
     def kept(self, sharp_angle: float, s: float) -> np.ndarray:
         """``(V,) bool``: the vertices kept as mesh vertices at cell size ``s``.
 
@@ -137,7 +143,7 @@ class Curves:
         three kinks a thousandth of a cell apart is one corner at this scale), so the chords
         pass the dropped ones within a fraction of the cell.
         """
-        sharp = (self.turn > sharp_angle) | self.on_point
+        sharp = self.sharp(sharp_angle)
         keep = sharp.copy()
         idx = np.flatnonzero(sharp)  # sorted by chain, then along it
         if len(idx) < 2:

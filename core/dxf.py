@@ -5,9 +5,9 @@ POLYLINE entities become curves (``ezdxf.path`` converts each to world coordinat
 curved pieces are flattened so that no chord is farther than ``flatness`` × the drawing's extent
 from the curve); block references (INSERT) are exploded with their transforms; POINT entities are
 isolated points. A CAD outline is often drawn as separate pieces end to end (lines and arcs, a
-spline whose last point is its first): pieces whose ends meet within ``JOIN`` × the extent are
-joined, and a chain of pieces that comes back to its start is a closed loop; what stays open is a
-hanging curve. Entities of other kinds (text, dimensions, hatches, 3-D entities) are listed in a
+spline whose last point is its first): pieces whose ends meet within ``tolerances.DXF_JOIN`` ×
+the extent are joined, and a chain of pieces that comes back to its start is a closed loop; what
+stays open is a hanging curve. Entities of other kinds (text, dimensions, hatches, 3-D entities) are listed in a
 ``QuadMeshWarning`` — never dropped silently.
 """
 
@@ -20,15 +20,9 @@ from pathlib import Path
 import numpy as np
 import shapely
 
+from . import tolerances as tol
 from .errors import InvalidDomainError, QuadMeshWarning
 from .geometry import components
-
-#: Ends of two pieces closer than this × the drawing's extent are one point (CAD programs store
-#: the end of an arc from its centre and angles, a few ulps from the line it meets).
-JOIN = 1e-7
-
-#: A drawing whose z varies by more than this × its extent is not planar.
-PLANAR = 1e-9
 
 _CURVES = ("LINE", "ARC", "CIRCLE", "ELLIPSE", "SPLINE", "LWPOLYLINE", "POLYLINE")
 
@@ -68,10 +62,10 @@ def read_dxf(path: str | Path, flatness: float = 1e-3):
     extent = _extent(paths, points)
     pieces = [_flattened(p, flatness * extent) for p, _closed in paths]
     _check_planar(path, pieces, points, extent)
-    tol = JOIN * extent
-    closed = [c or _returns(p, tol) for (_p, c), p in zip(paths, pieces)]
-    curves = [(_ring(p[:, :2], tol), True) for p, c in zip(pieces, closed) if c]
-    curves += joined([p[:, :2] for p, c in zip(pieces, closed) if not c], tol)
+    join = tol.DXF_JOIN * extent
+    closed = [c or _returns(p, join) for (_p, c), p in zip(paths, pieces)]
+    curves = [(_ring(p[:, :2], join), True) for p, c in zip(pieces, closed) if c]
+    curves += joined([p[:, :2] for p, c in zip(pieces, closed) if not c], join)
     xy = np.asarray(points, float).reshape(-1, 3)[:, :2]
     return curves, xy
 
@@ -93,7 +87,7 @@ def _is_3d_polyline(entity) -> bool:
 
 def _closed_entity(entity) -> bool:
     kind = entity.dxftype()
-    if kind in ("CIRCLE",):
+    if kind == "CIRCLE":
         return True
     if kind == "ELLIPSE":
         span = (entity.dxf.end_param - entity.dxf.start_param) % (2 * np.pi)
@@ -119,7 +113,7 @@ def _flattened(dxf_path, distance: float) -> np.ndarray:
 
 def _check_planar(path, pieces, points, extent: float) -> None:
     z = np.concatenate([p[:, 2] for p in pieces] + [np.reshape(points, (-1, 3))[:, 2]])
-    if z.max() - z.min() > PLANAR * extent:
+    if z.max() - z.min() > tol.DXF_PLANAR * extent:
         raise InvalidDomainError(
             f"{path}: the drawing is not flat: its z ranges from {z.min():.6g} to {z.max():.6g}; "
             "QuadMesh meshes planar outlines, so project the drawing onto a plane first"

@@ -101,7 +101,7 @@ def _hanging_curve_edges(mesh: QuadMesh, domain: ValidDomain, candidates: np.nda
         return {}
     lines = np.array([shapely.linestrings(arr.chains[c]) for c in hanging], dtype=object)
     tree = shapely.STRtree(lines)
-    eps = tol.POINT_ON_CURVE * max(domain.extent, 1.0) * 100.0
+    eps = tol.ON_INPUT_CURVE * domain.extent
     a, b = mesh.vertices[candidates[:, 0]], mesh.vertices[candidates[:, 1]]
     ia, ca = tree.query(shapely.points(a), predicate="dwithin", distance=eps)
     ib, cb = tree.query(shapely.points(b), predicate="dwithin", distance=eps)

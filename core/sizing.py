@@ -37,7 +37,7 @@ def split_cells(job: MeshJob, grid: Grid) -> dict[int, np.ndarray]:
     settings = job.settings
     if settings.max_size is None and settings.size_field is None:
         return {}
-    domain = job.memo.get("domain_area", lambda: _prepared(job))
+    domain = job.dom.region  # the meshed area, prepared by validation
     floor = settings.size * (1.0 - 1e-9)
     exist, cells = {}, np.array([[0, 0], [1, 0], [0, 1], [1, 1]], np.int64)
     for level in range(grid.levels - 1, 0, -1):
@@ -82,12 +82,6 @@ def asked_sizes(settings, xy: np.ndarray) -> np.ndarray:
     return asked
 
 
-def _prepared(job: MeshJob):
-    area = shapely.union_all(list(job.dom.arrangement.regions))
-    shapely.prepare(area)
-    return area
-
-
 def size_hints(curves, points: np.ndarray, point_sizes: np.ndarray) -> tuple:
     """``(geometry, size)`` for every input curve and point given a size, as shapely geometry:
     the arrangement nodes and splits the curves, so its chains find their size by where they
@@ -118,7 +112,7 @@ def item_depths(job: MeshJob, n_chains: int, point_xy: np.ndarray) -> np.ndarray
     probes = np.concatenate([np.reshape(middles, (-1, 2)), point_xy])
     geoms = np.array([g for g, _ in hints], dtype=object)
     sizes = np.array([h for _, h in hints])
-    near = tol.ON_CURVE * 1e3 * job.dom.extent
+    near = tol.ON_INPUT_CURVE * job.dom.extent
     tree = shapely.STRtree(geoms)
     i, j = tree.query(shapely.points(probes), predicate="dwithin", distance=near)
     want = np.full(len(probes), np.inf)

@@ -69,6 +69,18 @@ MAX_EXTENT_OVER_SIZE = 2.0**24
 #: i.e. every angle is above ~0.06° and below ~179.94°.
 MIN_SIN_ANGLE = 1e-3
 
+#: A point of the mesh or of the arrangement closer than this (× domain extent) to an input
+#: curve lies on it (a hanging curve's mesh edges, a chain under a size hint): validation moves
+#: points by at most its coordinate grid and merge distance (1e-10, 1e-9), noding by float noise.
+ON_INPUT_CURVE = 1e-7
+
+#: Ends of two pieces of a DXF drawing closer than this (× the drawing's extent) are one point:
+#: CAD programs store an arc's end from its centre and angles, a few ulps from the line it meets.
+DXF_JOIN = 1e-7
+
+#: A DXF drawing whose z varies by more than this × its extent is not planar.
+DXF_PLANAR = 1e-9
+
 #: A grid corner closer than this (× s) to a curve counts as lying on it, and is repelled to the
 #: curve's outer side; float noise must not decide which side a corner on a grid-line curve takes.
 ON_CURVE = 1e-9

@@ -379,10 +379,10 @@ def depth_cell_sizes(base: Grid, zones: Zones | None, xy: np.ndarray) -> np.ndar
 
 
 def _split_vertices(job: MeshJob) -> np.ndarray:
-    """Where a block of cells may be split (Fig. 6): every vertex sharp at the sharp angle,
-    junction, curve end or vertex at an input point, and every isolated point."""
+    """Where a block of cells may be split (Fig. 6): every sharp vertex (``Curves.sharp``:
+    junctions and curve ends among them) at any cell size, and every isolated point."""
     c = job.curves
-    at = (c.turn > job.settings.sharp_angle) | (c.junction >= 0) | c.tip | c.on_point
+    at = c.sharp(job.settings.sharp_angle)
     return np.concatenate([c.xy[at], np.reshape(job.dom.points, (-1, 2))])
 
 
