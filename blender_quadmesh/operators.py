@@ -45,6 +45,7 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
 
     size: properties.size_property()
     max_size: properties.max_size_property()
+    per_turn: properties.per_turn_property()
     repel: properties.repel_property()
     fill: properties.fill_property()
     quality: properties.quality_property()
@@ -63,6 +64,9 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
         inputs = [ob for ob in context.selected_objects if ob.type in bridge.SUPPORTED]
         if not inputs:
             self.report({"ERROR"}, "Select curve, text or edge-loop mesh objects to fill")
+            return None
+        if 0 < self.per_turn < 3:
+            self.report({"ERROR"}, "Edges per Turn must be 0 (off) or at least 3")
             return None
         depsgraph = context.evaluated_depsgraph_get()
         jobs = []
@@ -100,6 +104,7 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
                     quality=self.quality,
                     grading=self.grading,
                     max_size=max_size,
+                    size_from_curvature=self.per_turn or None,
                     sharp_angle=math.degrees(self.sharp_angle),
                     max_elements=self.max_elements,
                     progress=report,

@@ -7,6 +7,7 @@ from .operators import OBJECT_OT_quadmesh_fill
 OPTIONS = (
     "size",
     "max_size",
+    "per_turn",
     "repel",
     "fill",
     "quality",

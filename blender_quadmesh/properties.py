@@ -40,6 +40,18 @@ def max_size_property(**kw):
     )
 
 
+def per_turn_property(**kw):
+    return bpy.props.IntProperty(
+        name="Edges per Turn",
+        description="Finer faces on tight bends: about this many outline edges per full turn "
+        "of a curve (a circle gets at least this many; corners are not bends). 0 is off",
+        default=0,
+        min=0,
+        soft_max=256,
+        **kw,
+    )
+
+
 def repel_property():
     return bpy.props.EnumProperty(name="Repelling", items=REPEL_ITEMS, default="grid")
 
@@ -111,6 +123,7 @@ def materials_property():
 class QuadMeshSettings(bpy.types.PropertyGroup):
     size: size_property()
     max_size: max_size_property()
+    per_turn: per_turn_property()
     repel: repel_property()
     fill: fill_property()
     quality: quality_property()

@@ -83,6 +83,14 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="no cell (so no quad) wider than this inside the domain (>= size; default graded)",
     )
+    m.add_argument(
+        "--size-from-curvature",
+        type=int,
+        default=None,
+        metavar="N",
+        help="about N boundary edges per full turn of a curve's bending (finer cells on tight "
+        "bends, down to --min-size; corners are not bends)",
+    )
     m.add_argument("--max-elements", type=int, default=5_000_000)
     r = sub.add_parser("report", help="print the Table-1 figures of a mesh JSON file")
     r.add_argument("mesh")
@@ -141,6 +149,7 @@ def _mesh_command(args) -> None:
             sharp_angle=args.sharp_angle,
             min_size=args.min_size,
             max_size=args.max_size,
+            size_from_curvature=args.size_from_curvature,
             max_elements=args.max_elements,
             progress=bar,
         )

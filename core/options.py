@@ -40,6 +40,7 @@ class Settings:
     max_elements: int
     max_size: float | None = None
     size_field: Callable[[np.ndarray], np.ndarray] | None = None
+    size_from_curvature: int | None = None
 
     @classmethod
     def checked(cls, dom: ValidDomain, size: float | None, **options) -> Settings:
@@ -112,6 +113,12 @@ def _check_options(dom: ValidDomain, size, options: dict) -> None:
         raise InvalidOptionError(
             "size_field must be a function of (k, 2) points returning (k,) sizes, got "
             f"{type(options['size_field']).__name__}"
+        )
+    per_turn = options.get("size_from_curvature")
+    if per_turn is not None and not (isinstance(per_turn, (int, np.integer)) and per_turn >= 3):
+        raise InvalidOptionError(
+            "size_from_curvature must be an integer of at least 3 (boundary edges per full turn "
+            f"of a curve), got {per_turn!r}"
         )
     if options["max_elements"] < 1:
         raise InvalidOptionError(f"max_elements must be positive, got {options['max_elements']!r}")

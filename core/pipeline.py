@@ -54,6 +54,7 @@ def quad_mesh(
     min_size: float | None = None,
     max_size: float | None = None,
     size_field: Callable[[np.ndarray], np.ndarray] | None = None,
+    size_from_curvature: int | None = None,
     max_elements: int = 5_000_000,
     progress: Callable[[str, float], bool | None] | None = None,
 ) -> QuadMesh:
@@ -94,6 +95,10 @@ def quad_mesh(
         The largest cell size wanted at each point inside the domain (a refinement box, a size
         growing with the distance to a feature), sampled at the quadtree cells' centres; never
         below ``size``, combined with ``max_size`` by the minimum (``sizing.py``).
+    size_from_curvature : int, optional
+        About this many boundary edges per full turn (2π) of a curve's bending: each curve
+        between junctions is cut at the size its tightest bend needs, within [``min_size``,
+        ``size``]; corners (turning by more than ``sharp_angle``) are not bends.
     max_elements : int
         Refuse, before any work, a request estimated to exceed this many quads.
     progress : callable(stage, fraction), optional
@@ -104,7 +109,7 @@ def quad_mesh(
     t_validate = time.perf_counter() - t_start
     options = dict(repel=repel, delta=delta, grading=grading, sharp_angle=sharp_angle)
     options.update(quality=quality, refinement=refinement, min_size=min_size, max_size=max_size)
-    options.update(size_field=size_field)
+    options.update(size_field=size_field, size_from_curvature=size_from_curvature)
     settings = Settings.checked(dom, size, max_elements=max_elements, **options)
     job = _job(dom, settings, StageTimer(progress))
     result, refinement_stats = _mesh(job)

@@ -9,6 +9,10 @@ the smallest size asked at its sample points (``SAMPLES``) is below its width. I
 cells would, but may split further (``quadtree.build_leveled``'s ``at_most``), and the grading
 rings keep the tree strongly balanced around them. Sizes are never asked below the boundary
 cell size ``size``: the curves' cells set the finest size (docs/simulation.md).
+
+Along the curves, sizes come from the input (a curve's or a point's ``"size"``) and from the
+curves' own bending (``size_from_curvature``, the paper's future work): both become halvings of
+``size`` per chain of the arrangement (``item_depths``), which band refinement cuts.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import numpy as np
 import shapely
 
 from . import tolerances as tol
+from .geometry import cross2
 from .quadtree import Grid
 
 #: The size field is sampled on this many points a side of each cell (corners included): the
@@ -26,6 +31,11 @@ from .quadtree import Grid
 #: a quarter of a cell can be missed at that level (give such a box as a field that grows away
 #: from it, as a distance does).
 SAMPLES = 5
+
+#: A boundary edge is about this fraction of its cell's width (measured on circles at every
+#: size: 0.39-0.44; the cut's chords are half-sides of subdivided cells, which a curve crosses
+#: at every angle): ``size_from_curvature`` turns elements per turn into cell sizes with it.
+EDGE_PER_CELL = 0.41
 
 if TYPE_CHECKING:
     from .level import MeshJob
@@ -99,9 +109,87 @@ def size_hints(curves, points: np.ndarray, point_sizes: np.ndarray) -> tuple:
 
 def item_depths(job: MeshJob, n_chains: int, point_xy: np.ndarray) -> np.ndarray:
     """``(n_chains + p,)``: halvings of ``size`` that each chain of the arrangement and each
-    isolated point asks for by its size hint (0 without one; a size above ``size`` asks for
-    nothing): a chain takes the smallest size of the hinted curves its middle lies on, a point
-    the size given it."""
+    isolated point asks for, by its size hint (0 without one; a size above ``size`` asks for
+    nothing) and by its bending (``size_from_curvature``): a chain takes the smallest size of
+    the hinted curves its middle lies on, a point the size given it."""
+    depth = _hinted_depths(job, n_chains, point_xy)
+    if job.settings.size_from_curvature is not None:
+        depth[:n_chains] = np.maximum(depth[:n_chains], curvature_depths(job))
+    return depth
+
+
+def curvature_depths(job: MeshJob) -> np.ndarray:
+    """``(n_chains,)``: the halvings of ``size`` each chain needs for about
+    ``size_from_curvature`` boundary edges per full turn (2π) of its bending, at most down to
+    ``min_size`` (as Gmsh's ``Mesh.MeshSizeFromCurvature``).
+
+    A cell of width h carries about ``EDGE_PER_CELL`` · h of curve per edge, so where the curve
+    turns by κ per unit length a turn of 2π gets 2π / (κ · EDGE_PER_CELL · h) edges: h must be
+    at most 2π / (κ · EDGE_PER_CELL · N). The bending is measured at the scale of the cell
+    (``_ChainBends.curvature``), so a wiggle far smaller than the cell does not ask for the
+    finest size, and the vertices kept as corners (turning by more than ``sharp_angle``, chain
+    ends) do not count: a corner is not a bend. A chain refines as a
+    whole, at the depth of its tightest bend (band refinement: docs/simulation.md).
+    """
+    settings, curves = job.settings, job.curves
+    n = settings.size_from_curvature
+    deepest = int(np.floor(np.log2(settings.size / settings.min_size) + 1e-9))
+    bend = curves.turn <= settings.sharp_angle  # not a corner, nor a chain end (inf)
+    bounds = np.append(curves.first_vertex, len(curves.xy))  # vertices are in chain order
+    depth = np.zeros(len(curves.first_vertex), np.int64)
+    for chain in range(len(depth)):
+        at = slice(bounds[chain], bounds[chain + 1])
+        bends = _ChainBends(curves.xy[at], bend[at], bool(curves.closed[chain]))
+        d = 0
+        while d < deepest:
+            h = settings.size / 2.0**d
+            if bends.curvature(h) * EDGE_PER_CELL * h * n <= 2.0 * np.pi:
+                break
+            d += 1
+        depth[chain] = d
+    return depth
+
+
+class _ChainBends:
+    """One chain as a function of arc length, for its bending at a scale."""
+
+    def __init__(self, xy: np.ndarray, bend: np.ndarray, closed: bool):
+        self.ring = np.vstack([xy, xy[:1]]) if closed else xy
+        step = np.linalg.norm(np.diff(self.ring, axis=0), axis=1)
+        self.arc = np.concatenate([[0.0], np.cumsum(step)])
+        self.length = float(self.arc[-1])
+        corners = self.arc[: len(xy)][~bend]
+        self.corners = np.concatenate([corners - self.length, corners, corners + self.length])
+        self.closed = closed
+
+    def _at(self, t: np.ndarray) -> np.ndarray:
+        if self.closed:
+            t = np.mod(t, self.length)
+        return np.column_stack([np.interp(t, self.arc, self.ring[:, i]) for i in (0, 1)])
+
+    def curvature(self, h: float) -> float:
+        """The largest bending per unit length at the scale ``h`` (the chain's length where it
+        is shorter): the turn between the chords over the half-windows before and after points
+        every h / 4 along the chain, over h / 2. A wiggle much smaller than h moves the chords'
+        ends, not their directions; a window holding a corner is not measured."""
+        h = min(h, self.length)
+        if h <= 0.0:
+            return 0.0
+        if self.closed:
+            t = np.arange(0.0, self.length, h / 4.0)
+        else:  # windows stay on the chain
+            t = np.linspace(h / 2.0, self.length - h / 2.0, max(int(4.0 * self.length / h), 1))
+        before, here, after = self._at(t - h / 2.0), self._at(t), self._at(t + h / 2.0)
+        din, dout = here - before, after - here
+        turn = np.abs(np.arctan2(cross2(din, dout), np.einsum("ij,ij->i", din, dout)))
+        lo = np.searchsorted(self.corners, t - h / 2.0, side="right")
+        hi = np.searchsorted(self.corners, t + h / 2.0, side="left")
+        turn = turn[lo == hi]  # no corner inside the window
+        return float(turn.max() / (h / 2.0)) if len(turn) else 0.0
+
+
+def _hinted_depths(job: MeshJob, n_chains: int, point_xy: np.ndarray) -> np.ndarray:
+    """``(n_chains + p,)``: the halvings the size hints of curves and points ask for."""
     hints = job.dom.size_hints
     depth = np.zeros(n_chains + len(point_xy), np.int64)
     if not hints:

@@ -257,6 +257,7 @@ def test_three_objects_at_once(scene):
         ("circle", {"size": 1e-4, "max_elements": 10_000}, "max_elements=10,000"),
         ("empty_text", {}, "no characters"),
         ("circle", {"size": 0.2, "max_size": 0.1}, "Max Element Size must be at least"),
+        ("circle", {"per_turn": 2}, "Edges per Turn must be 0"),
     ],
 )
 def test_errors_are_reported_and_nothing_changes(scene, make, kw, message):
@@ -337,6 +338,30 @@ def test_max_element_size_caps_every_face(scene):
     assert (q.max(axis=1) - q.min(axis=1)).max() <= 0.2 * (1 + 1e-5)
     assert len(sizes) > n_graded
     assert snapshot(bpy)[circle.name] == before, "the input changed"
+
+
+def test_edges_per_turn_refines_a_small_circle_only(scene):
+    """Edges per Turn = 48 on a small circle beside a large one (two objects): the small one's
+    outline gets at least 48 edges and finer faces than without, the large one is unchanged;
+    all quads, the inputs unchanged."""
+    bpy.ops.curve.primitive_bezier_circle_add(radius=0.25, location=(0, 0, 0))
+    small = bpy.context.active_object
+    bpy.ops.curve.primitive_bezier_circle_add(radius=2.0, location=(6, 0, 0))
+    large = bpy.context.active_object
+    before = snapshot(bpy)
+    counts = {}
+    for per_turn in (0, 48):
+        select_only(small, large)
+        assert fill(size=0.4, per_turn=per_turn) == {"FINISHED"}
+        made = sorted(bpy.context.selected_objects, key=lambda ob: ob.location.x)
+        counts[per_turn] = [expected_boundary(ob)[0] for ob in made]
+        assert all(np.all(faces_and_world_positions(ob)[0] == 4) for ob in made)
+    assert counts[48][0] >= 48 > counts[0][0]
+    assert counts[48][1] == counts[0][1]
+    after = snapshot(bpy)
+    assert {k: after[k] for k in before if k != "__meshes__"} == {
+        k: v for k, v in before.items() if k != "__meshes__"
+    }, "an input changed"
 
 
 def test_every_result_has_a_planar_uv_map(scene):

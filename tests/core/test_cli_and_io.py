@@ -62,6 +62,21 @@ def test_cli_options_reach_the_core(tmp_path):
     assert len(np.unique(core.QuadMesh.from_json(out).regions)) == 3
 
 
+def test_cli_size_options_reach_the_core(tmp_path):
+    """--max-size and --size-from-curvature give the meshes the API gives."""
+    circle = str(SAMPLES / "circle.json")
+    domain = core.Domain.from_json(circle)
+    for flag, option, value in (
+        ("--max-size", "max_size", 0.2),
+        ("--size-from-curvature", "size_from_curvature", 256),
+    ):
+        out = tmp_path / "m.json"
+        assert main(["mesh", circle, "--size", "0.1", "-o", str(out), flag, str(value)]) == 0
+        api = core.quad_mesh(domain, 0.1, **{option: value})
+        assert core.QuadMesh.from_json(out).n_quads == api.n_quads
+        assert api.n_quads > core.quad_mesh(domain, 0.1).n_quads
+
+
 def test_cli_refinement_option_reaches_the_core(tmp_path, capsys):
     """A hole a hair from its outline refines: in a zone by default, whole loops with
     --refinement bands (more quads), as ``--report`` says."""
