@@ -40,6 +40,8 @@ from .arrangement import build as build_arrangement
 from .dxf import read_dxf
 from .errors import InvalidDomainError, InvalidOptionError, OpenCurvesError
 from .fonts import read_text_curves
+from .names import region_names
+from .points import isolated_and_kept, merged_points, points_on_curves
 from .sizing import size_hints
 from .svg import read_svg_curves
 
@@ -49,11 +51,13 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class Curve:
     """One input curve: ``points`` is ``(n, 2) float64``; closed curves do not repeat point 0.
-    ``size``: the boundary size wanted along it (finer than the mesh's ``size``; None: that)."""
+    ``size``: the boundary size wanted along it (finer than the mesh's ``size``; None: that);
+    ``name``: of the region a closed curve bounds (a DXF layer; ``names.py``)."""
 
     points: np.ndarray
     closed: bool = True
     size: float | None = None
+    name: str | None = None
 
 
 @dataclass(frozen=True)
@@ -92,7 +96,8 @@ class Domain:
                 if "points" not in c:
                     raise InvalidDomainError(f'curve {i} has no "points" list')
                 points, closed = _coords(c["points"], f"curve {i}"), bool(c.get("closed", True))
-                curves.append(Curve(points, closed, _size(c.get("size"), f"curve {i}")))
+                size, name = _size(c.get("size"), f"curve {i}"), _name(c.get("name"), i)
+                curves.append(Curve(points, closed, size, name))
             else:
                 curves.append(Curve(_coords(c, f"curve {i}"), True))
         raw = data.get("points", [])
@@ -129,7 +134,8 @@ class Domain:
         end bound the domain, open ones are hanging curves, POINTs isolated points; curves
         flattened within ``flatness`` × the drawing's extent."""
         pieces, points = read_dxf(path, flatness)
-        return cls(curves=tuple(Curve(p, closed) for p, closed in pieces), points=points)
+        curves = tuple(Curve(p, closed, None, layer) for p, closed, layer in pieces)
+        return cls(curves=curves, points=points)
 
     @classmethod
     def from_text(cls, text: str, font: str | Path, segments: int = 8) -> Domain:
@@ -157,8 +163,7 @@ class Domain:
     def to_dict(self) -> dict:
         curves = [{"points": c.points.tolist(), "closed": c.closed} for c in self.curves]
         for out, c in zip(curves, self.curves):
-            if c.size is not None:
-                out["size"] = c.size
+            out.update({k: v for k, v in (("size", c.size), ("name", c.name)) if v is not None})
         points = [
             {"point": p.tolist(), "size": float(h)} if np.isfinite(h) else p.tolist()
             for p, h in zip(self.points, self.point_sizes)
@@ -212,6 +217,7 @@ class ValidDomain:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     kept: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     size_hints: tuple = ()  # (shapely geometry, size) of the curves and points given a size
+    region_names: tuple = ()  # per region of the arrangement: its name, or None (names.py)
 
     @property
     def area(self) -> float:
@@ -276,7 +282,7 @@ class ValidDomain:
 def _as_curve(c) -> Curve:
     if isinstance(c, Curve):
         points = np.asarray(c.points, dtype=np.float64).reshape(-1, 2)
-        return Curve(points, bool(c.closed), _size(c.size, "a curve"))
+        return Curve(points, bool(c.closed), _size(c.size, "a curve"), c.name)
     return Curve(_coords(c, "curve"), True)
 
 
@@ -287,6 +293,12 @@ def _size(size, what: str) -> float | None:
     if not (isinstance(size, (int, float)) and np.isfinite(size) and size > 0):
         raise InvalidDomainError(f'{what}: "size" must be a positive number, got {size!r}')
     return float(size)
+
+
+def _name(name, i: int) -> str | None:
+    if name is not None and not isinstance(name, str):
+        raise InvalidDomainError(f'curve {i}: "name" must be a string, got {name!r}')
+    return name
 
 
 def _coords(pts, what: str) -> np.ndarray:
@@ -326,8 +338,8 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
     merge = tol.DUPLICATE_POINT * extent
     grid = tol.COORDINATE_GRID * extent
     loops, opens, open_curve = _valid_curves(domain, merge, grid, extent)
-    points = _merged_points(_on_grid(domain.points, grid), merge)
-    points, kept, loops, opens = _points_on_curves(points, loops, opens, extent)
+    points = merged_points(_on_grid(domain.points, grid), merge)
+    points, kept, loops, opens = points_on_curves(points, loops, opens, extent)
     oriented = _oriented(loops)
     arr = build_arrangement(oriented, opens, fill, extent)
     if not arr.regions:
@@ -337,7 +349,7 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
     region = shapely.union_all(np.asarray(arr.regions, dtype=object))
     shapely.prepare(region)
     _check_open_curves_inside(opens, open_curve, region, merge)
-    points, kept = _isolated_and_kept(points, kept, arr, region)
+    points, kept = isolated_and_kept(points, kept, arr, region)
     return ValidDomain(
         loops=tuple(oriented),
         region=region,
@@ -349,6 +361,7 @@ def _validate(domain: Domain, fill: str) -> ValidDomain:
         points=points,
         kept=kept,
         size_hints=size_hints(domain.curves, domain.points, domain.point_sizes),
+        region_names=region_names(domain.curves, arr.regions),
     )
 
 
@@ -423,26 +436,6 @@ def _check_open_curves_inside(opens, open_curve, region, merge: float) -> None:
         )
 
 
-def _isolated_and_kept(points, kept, arr, region):
-    """The isolated points (all inside the region) and the kept points on the chains: a
-    point on a piece of curve the arrangement dropped (a curve retracing another, both sides
-    one region) is an isolated point after all."""
-    if len(kept):
-        chain_xy = np.concatenate(arr.chains)
-        on_chain = np.isin(kept[:, 0] + 1j * kept[:, 1], chain_xy[:, 0] + 1j * chain_xy[:, 1])
-        points = np.concatenate([points, kept[~on_chain]])
-        kept = kept[on_chain]
-    if len(points):
-        out = ~shapely.contains_xy(region, points[:, 0], points[:, 1])
-        if out.any():
-            k = int(np.flatnonzero(out)[0])
-            raise InvalidDomainError(
-                f"point {k} at {_fmt(points[k])} lies outside every meshed region; isolated "
-                "points must be inside the domain"
-            )
-    return points, kept
-
-
 def _on_grid(p: np.ndarray, grid: float) -> np.ndarray:
     """``p`` rounded to multiples of ``grid``: coordinates that differ by less than that (a
     vertex 1e-300 off a line) are one, so the arrangement never sees a sliver topology."""
@@ -488,62 +481,6 @@ def _valid_open_curve(p: np.ndarray, i: int, merge: float) -> np.ndarray:
             'least 2 (give a single point in "points" instead)'
         )
     return p
-
-
-def _merged_points(points: np.ndarray, merge: float) -> np.ndarray:
-    """Isolated points with coincident ones merged (the first of each kept, in input order)."""
-    if len(points) < 2:
-        return points
-    q = np.round(points / max(merge, 1e-300)).astype(np.int64)
-    _, first = np.unique(q, axis=0, return_index=True)
-    if len(first) < len(points):
-        log.warning("merged %d coincident isolated points", len(points) - len(first))
-    return points[np.sort(first)]
-
-
-def _points_on_curves(points, loops, opens, extent):
-    """Isolated points lying on a curve become kept vertices of that curve.
-
-    Returns the points left isolated, the kept ones ``(k, 2)``, and the curves with those
-    points inserted into the segments they lie on.
-    """
-    if len(points) == 0:
-        return points, np.zeros((0, 2)), loops, opens
-    curves = [(p, True) for p in loops] + [(p, False) for p in opens]
-    starts = np.concatenate([p if closed else p[:-1] for p, closed in curves])
-    ends = np.concatenate([np.roll(p, -1, axis=0) if closed else p[1:] for p, closed in curves])
-    owner = np.concatenate(
-        [np.full(len(p) if closed else len(p) - 1, k) for k, (p, closed) in enumerate(curves)]
-    )
-    local = np.concatenate([np.arange(len(p) if c else len(p) - 1) for p, c in curves])
-    tree = shapely.STRtree(shapely.linestrings(np.stack([starts, ends], axis=1)))
-    reach = tol.POINT_ON_CURVE * extent
-    pi, sj = tree.query(shapely.points(points), predicate="dwithin", distance=reach)
-    on = np.zeros(len(points), bool)
-    if len(pi) == 0:
-        return points, np.zeros((0, 2)), loops, opens
-    inserts: dict[int, list] = {}
-    for p_i, s_j in zip(pi.tolist(), sj.tolist()):
-        if on[p_i]:
-            continue
-        on[p_i] = True
-        inserts.setdefault(int(owner[s_j]), []).append((int(local[s_j]), points[p_i]))
-    new = [p for p, _ in curves]
-    for k, items in inserts.items():
-        p = new[k]
-        for seg, xy in sorted(items, key=lambda it: -it[0]):
-            a = p[seg]
-            if np.linalg.norm(xy - a) <= reach:
-                p = p.copy()
-                p[seg] = xy  # the point is that vertex: snap the vertex to it
-            elif np.linalg.norm(xy - p[(seg + 1) % len(p)]) <= reach:
-                p = p.copy()
-                p[(seg + 1) % len(p)] = xy
-            else:
-                p = np.insert(p, seg + 1, xy, axis=0)
-        new[k] = p
-    n_loops = len(loops)
-    return points[~on], points[on], new[:n_loops], new[n_loops:]
 
 
 def _oriented(loops: list) -> list:

@@ -7,7 +7,8 @@ from the curve); block references (INSERT) are exploded with their transforms; P
 isolated points. A CAD outline is often drawn as separate pieces end to end (lines and arcs, a
 spline whose last point is its first): pieces whose ends meet within ``tolerances.DXF_JOIN`` ×
 the extent are joined, and a chain of pieces that comes back to its start is a closed loop; what
-stays open is a hanging curve. Entities of other kinds (text, dimensions, hatches, 3-D entities) are listed in a
+stays open is a hanging curve. A curve's layer names the region it bounds (``names.py``; not
+the default layer "0", nor a loop joined from pieces on different layers). Entities of other kinds (text, dimensions, hatches, 3-D entities) are listed in a
 ``QuadMeshWarning`` — never dropped silently.
 """
 
@@ -28,7 +29,8 @@ _CURVES = ("LINE", "ARC", "CIRCLE", "ELLIPSE", "SPLINE", "LWPOLYLINE", "POLYLINE
 
 
 def read_dxf(path: str | Path, flatness: float = 1e-3):
-    """``(curves, points)``: ``(points (n, 2), closed)`` per curve, and ``(p, 2)`` points."""
+    """``(curves, points)``: ``(points (n, 2), closed, layer or None)`` per curve, and
+    ``(p, 2)`` points."""
     try:
         import ezdxf
         from ezdxf import path as dxf_path
@@ -44,7 +46,7 @@ def read_dxf(path: str | Path, flatness: float = 1e-3):
         if kind == "POINT":
             points.append(tuple(entity.dxf.location))
         elif kind in _CURVES and not _is_3d_polyline(entity):
-            paths.append((dxf_path.make_path(entity), _closed_entity(entity)))
+            paths.append((dxf_path.make_path(entity), _closed_entity(entity), _layer(entity)))
         else:
             skipped[kind] += 1
     if skipped:
@@ -60,12 +62,16 @@ def read_dxf(path: str | Path, flatness: float = 1e-3):
             "polylines to mesh"
         )
     extent = _extent(paths, points)
-    pieces = [_flattened(p, flatness * extent) for p, _closed in paths]
+    pieces = [_flattened(p, flatness * extent) for p, _closed, _layer in paths]
     _check_planar(path, pieces, points, extent)
     join = tol.DXF_JOIN * extent
-    closed = [c or _returns(p, join) for (_p, c), p in zip(paths, pieces)]
-    curves = [(_ring(p[:, :2], join), True) for p, c in zip(pieces, closed) if c]
-    curves += joined([p[:, :2] for p, c in zip(pieces, closed) if not c], join)
+    closed = [c or _returns(p, join) for (_p, c, _l), p in zip(paths, pieces)]
+    layers = [layer for _p, _c, layer in paths]
+    curves = [
+        (_ring(p[:, :2], join), True, layer) for p, c, layer in zip(pieces, closed, layers) if c
+    ]
+    opens = [k for k, c in enumerate(closed) if not c]
+    curves += joined([pieces[k][:, :2] for k in opens], join, [layers[k] for k in opens])
     xy = np.asarray(points, float).reshape(-1, 3)[:, :2]
     return curves, xy
 
@@ -99,8 +105,14 @@ def _closed_entity(entity) -> bool:
     return False
 
 
+def _layer(entity) -> str | None:
+    """The entity's layer, None on the default layer "0" (a drawing without layers)."""
+    layer = entity.dxf.get("layer", "0")
+    return None if layer == "0" else str(layer)
+
+
 def _extent(paths, points) -> float:
-    vertices = [np.asarray([tuple(v) for v in p.control_vertices()]) for p, _c in paths]
+    vertices = [np.asarray([tuple(v) for v in p.control_vertices()]) for p, _c, _l in paths]
     allv = np.concatenate([v.reshape(-1, 3) for v in vertices] + [np.reshape(points, (-1, 3))])
     span = allv[:, :2].max(axis=0) - allv[:, :2].min(axis=0)
     return max(float(span.max()), 1e-12)
@@ -129,10 +141,11 @@ def _returns(points: np.ndarray, tol: float) -> bool:
     return len(points) > 2 and bool(np.linalg.norm(points[-1, :2] - points[0, :2]) <= tol)
 
 
-def joined(pieces: list[np.ndarray], tol: float) -> list[tuple[np.ndarray, bool]]:
+def joined(pieces: list[np.ndarray], tol: float, layers: list) -> list[tuple]:
     """Open ``pieces (n_i, 2)`` joined where their ends meet (within ``tol``) at a point only
-    two ends share: ``(points, closed)`` per chain, closed where the chain comes back to its
-    start. A point where one end, or three or more, meet ends the chains through it."""
+    two ends share: ``(points, closed, layer)`` per chain, closed where the chain comes back to
+    its start, with the layer all its pieces share (else None). A point where one end, or three
+    or more, meet ends the chains through it."""
     if not pieces:
         return []
     ends = np.array([[p[0], p[-1]] for p in pieces]).reshape(-1, 2)
@@ -148,8 +161,10 @@ def joined(pieces: list[np.ndarray], tol: float) -> list[tuple[np.ndarray, bool]
     for end in starts:
         if used[end // 2]:
             continue
-        chain, closed = _walk(end, pieces, node, degree, at_node, used)
-        out.append((_ring(chain, tol) if closed else chain, closed))
+        chain, closed, parts = _walk(end, pieces, node, degree, at_node, used)
+        shared = {layers[k] for k in parts}
+        layer = shared.pop() if len(shared) == 1 else None
+        out.append((_ring(chain, tol) if closed else chain, closed, layer))
     return out
 
 
@@ -163,12 +178,14 @@ def _merged(ends: np.ndarray, tol: float) -> np.ndarray:
 
 def _walk(end: int, pieces, node, degree, at_node, used):
     """Follow pieces from piece end ``end`` (2k: piece k's start, 2k + 1 its end) through
-    points two ends share; the chain's points and whether it came back to where it started."""
+    points two ends share; the chain's points, whether it came back to where it started, and
+    the pieces it took."""
     first = node[end]
-    parts = []
+    parts, taken = [], []
     while True:
         k = end // 2
         used[k] = True
+        taken.append(k)
         parts.append(pieces[k] if end % 2 == 0 else pieces[k][::-1])
         far = end ^ 1
         here = node[far]
@@ -179,4 +196,4 @@ def _walk(end: int, pieces, node, degree, at_node, used):
             break
         end = nxt[0]
     chain = np.concatenate([parts[0]] + [p[1:] for p in parts[1:]])
-    return chain, bool(node[end ^ 1] == first and len(chain) > 2)
+    return chain, bool(node[end ^ 1] == first and len(chain) > 2), taken

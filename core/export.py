@@ -2,7 +2,8 @@
 
 A solver applies loads and boundary conditions by name, so every mesh written here carries:
 
-- a 2-D group per region, ``region_<k>`` (its quads);
+- a 2-D group per region, ``region_<k>`` (its quads), or per name the input gives regions (a
+  DXF layer, a curve's ``"name"``: ``names.py``), holding every region of that name;
 - 1-D groups of edges: ``boundary`` (every boundary edge), ``loop_<c>`` (each closed boundary
   loop, numbered by its lowest vertex), ``border_<i>_<j>`` (the edges between regions i < j),
   ``curve_<c>`` (the edges on hanging curve c, numbered as the domain's chains);
@@ -52,7 +53,7 @@ class MeshGroups:
 
 def mesh_groups(mesh: QuadMesh, domain: ValidDomain) -> MeshGroups:
     """The regions, the boundary and its loops, the region borders and the hanging curves."""
-    regions = {f"region_{k}": np.flatnonzero(mesh.regions == k) for k in np.unique(mesh.regions)}
+    regions = _region_groups(mesh.regions, domain.region_names)
     edge, left, right = _edge_quads(mesh.quads)
     on_boundary = right < 0
     edges = {"boundary": edge[on_boundary]}
@@ -69,6 +70,21 @@ def mesh_groups(mesh: QuadMesh, domain: ValidDomain) -> MeshGroups:
     same = edge[inner][lo == hi]
     edges.update(_hanging_curve_edges(mesh, domain, same))
     return MeshGroups(regions, edges)
+
+
+def _region_groups(labels: np.ndarray, names: tuple) -> dict:
+    """Group name → quads: ``region_<k>``, or the region's name (a name shared by regions is
+    one group; a name that another group has already, as "region_0" or "boundary" may be, is
+    written "named_<name>")."""
+    generated = {f"region_{k}" for k in range(len(names))} | {"boundary"}
+    groups: dict = {}  # name -> region labels
+    for k in np.unique(labels).tolist():
+        name = names[k] if k < len(names) and names[k] is not None else None
+        if name is not None and (name in generated or name.startswith(("loop_", "border_"))):
+            name = f"named_{name}"
+        key = f"region_{k}" if name is None else name
+        groups.setdefault(key, []).append(k)
+    return {key: np.flatnonzero(np.isin(labels, ks)) for key, ks in groups.items()}
 
 
 def _edge_quads(quads: np.ndarray):

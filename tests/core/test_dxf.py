@@ -7,12 +7,14 @@ import subprocess
 import sys
 
 import ezdxf
+import meshio
 import numpy as np
 import pytest
 import shapely
 
 import core
 from core.errors import QuadMeshWarning
+from core.export import write_simulation
 
 from .invariants import assert_valid_mesh
 
@@ -178,3 +180,48 @@ def test_random_polygons_drawn_as_shuffled_lines(tmp_path, seed):
     assert len(domain.loops) == 2
     want = shapely.Polygon(outer).area - shapely.Polygon(hole).area
     assert _area(domain) == pytest.approx(want, rel=1e-9)
+
+
+def test_layers_name_the_regions_they_bound(tmp_path):
+    """A plate on layer "steel" with an insert on layer "rubber" drawn as LINEs end to end, a
+    loop on the default layer inside the plate, filled by union: each face is named by the
+    innermost named curve around it; the .msh file has the names as physical groups (the two
+    steel faces one group), read back by meshio."""
+    doc = ezdxf.new()
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0), (4, 0), (4, 2), (0, 2)], close=True, dxfattribs={"layer": "steel"})
+    square = [(1, 0.5), (2, 0.5), (2, 1.5), (1, 1.5)]
+    for p, q in zip(square, square[1:] + square[:1]):
+        msp.add_line(p, q, dxfattribs={"layer": "rubber"})
+    msp.add_circle((3.0, 1.0), 0.4)  # layer "0": no name, so the steel around it names it
+    domain = core.Domain.load(_save(doc, tmp_path)).validated("union")
+    names = sorted(zip(domain.region_names, [r.area for r in domain.arrangement.regions]))
+    assert [n for n, _ in names] == ["rubber", "steel", "steel"]
+    assert names[0][1] == pytest.approx(1.0)
+    mesh = core.quad_mesh(domain, size=0.1)
+    out = tmp_path / "plate.msh"
+    write_simulation(mesh, domain, out)
+    back = meshio.read(out)
+    assert {"steel", "rubber"} <= set(back.field_data)
+    assert not any(k.startswith("region_") for k in back.field_data)
+    tag = {name: int(v[0]) for name, v in back.field_data.items() if int(v[1]) == 2}
+    quads = {
+        name: sum(
+            len(c.data)
+            for c, p in zip(back.cells, back.cell_data["gmsh:physical"])
+            if c.type == "quad" and (p == t).all()
+        )
+        for name, t in tag.items()
+    }
+    rubber = np.isin(mesh.regions, [k for k, n in enumerate(domain.region_names) if n == "rubber"])
+    assert quads["rubber"] == rubber.sum() and quads["steel"] == (~rubber).sum()
+
+
+def test_a_loop_joined_from_pieces_on_two_layers_has_no_name(tmp_path):
+    doc = ezdxf.new()
+    msp = doc.modelspace()
+    square = [(0, 0), (1, 0), (1, 1), (0, 1)]
+    for k, (p, q) in enumerate(zip(square, square[1:] + square[:1])):
+        msp.add_line(p, q, dxfattribs={"layer": "a" if k else "b"})
+    domain = core.Domain.load(_save(doc, tmp_path)).validated()
+    assert domain.region_names == ()

@@ -219,3 +219,39 @@ def test_unknown_simulation_suffix_is_a_clear_error(tmp_path):
     mesh = core.quad_mesh(domain, size=0.2)
     with pytest.raises(core.QuadMeshError, match="simulation format"):
         write_simulation(mesh, domain, tmp_path / "out.stl")
+
+
+def test_named_curves_name_their_regions_in_every_format(tmp_path):
+    """Curves named in the domain JSON (``"name"``): a region takes the innermost name around
+    it, regions sharing a name are one group, an unnamed region keeps ``region_<k>``, a name
+    that is a generated group's is prefixed; the names survive the JSON round trip and reach
+    the Abaqus element sets."""
+    square = lambda x0, y0, w: [[x0, y0], [x0 + w, y0], [x0 + w, y0 + w], [x0, y0 + w]]  # noqa: E731
+    data = {
+        "curves": [
+            {"points": square(0, 0, 6), "name": "air"},
+            {"points": square(1, 1, 1), "name": "coil"},
+            {"points": square(4, 4, 1), "name": "coil"},
+            {"points": square(1, 4, 1), "name": "boundary"},
+            square(4, 1, 1),
+        ]
+    }
+    domain = core.Domain.from_dict(data)
+    back = core.Domain.from_dict(domain.to_dict())
+    assert [c.name for c in back.curves] == [c.name for c in domain.curves]
+    domain = domain.validated("union")
+    mesh = core.quad_mesh(domain, size=0.25)
+    groups = mesh_groups(mesh, domain)
+    assert set(groups.regions) == {"air", "coil", "named_boundary"}
+    coil = [k for k, n in enumerate(domain.region_names) if n == "coil"]
+    assert len(coil) == 2
+    assert np.array_equal(groups.regions["coil"], np.flatnonzero(np.isin(mesh.regions, coil)))
+    assert sum(len(v) for v in groups.regions.values()) == mesh.n_quads
+    path = tmp_path / "named.inp"
+    write_simulation(mesh, domain, path)
+    assert {"air", "coil", "named_boundary"} <= set(meshio.read(path).cell_sets)
+
+
+def test_a_name_that_is_not_a_string_is_a_clear_error():
+    with pytest.raises(core.InvalidDomainError, match='curve 0: "name" must be a string'):
+        core.Domain.from_dict({"curves": [{"points": [[0, 0], [1, 0], [0, 1]], "name": 3}]})
