@@ -25,9 +25,15 @@ test-core: $(STAMP) ## run the core tests only (no bpy)
 	$(PY) -m pytest tests/core
 
 # The Blender tests run in their own process: they must set BLENDER_USER_RESOURCES and hide the
-# venv's shapely before anything imports bpy or shapely (see tests/blender/conftest.py).
+# venv's shapely before anything imports bpy or shapely (see tests/blender/conftest.py). They run
+# on every Blender version in tests/blender/versions/ (4.2, 4.5, 5.0, 5.2, 5.3), each in its own
+# pinned venv under .venvs/ (Python 3.13 through pyenv for 5.2+), all installing one built zip.
 .PHONY: test-blender
-test-blender: $(STAMP) ## build the extension, install it headlessly in bpy, test the operator
+test-blender: $(STAMP) ## build the extension once, install it in every Blender version, test it
+	$(PY) tools/blender_matrix.py
+
+.PHONY: test-blender-dev
+test-blender-dev: $(STAMP) ## the Blender tests on the development venv's bpy (5.0.1) only
 	$(PY) -m pytest tests/blender
 
 .PHONY: build
@@ -77,7 +83,7 @@ bench: $(BENCH_STAMP) ## QuadMesh against Gmsh at ~4k/150k/1M quads; writes docs
 	$(PY) tools/bench_blender.py
 
 .PHONY: clean
-clean: ## remove outputs and caches (keeps .venv)
+clean: ## remove outputs and caches (keeps .venv and the Blender versions' .venvs)
 	rm -rf out build dist .pytest_cache .ruff_cache .hypothesis .cache
 
 .PHONY: help

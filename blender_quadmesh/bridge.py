@@ -15,6 +15,7 @@ boundary and region-border edges marked sharp and as seams, and a UV map "UVMap"
 plane, its bounding box into [0, 1]² with the aspect kept).
 """
 
+import functools
 from dataclasses import dataclass
 
 import bpy
@@ -27,9 +28,6 @@ from .core.quality import min_angles
 
 SUPPORTED = {"CURVE", "FONT", "MESH"}
 
-#: Where Blender keeps UV seams: ".uv_seam" up to 4.x, "uv_seam" from 5.0 (checked on the bpy
-#: wheels of both).
-SEAM_ATTRIBUTE = "uv_seam" if bpy.app.version >= (5, 0, 0) else ".uv_seam"
 
 #: Marks an edge of a net with junctions in the (points, closed) pairs the readers return.
 GRAPH_EDGE = "graph edge"
@@ -285,6 +283,21 @@ def write_mesh(ob, outline: Outline, mesh, region_materials: bool = False):
     return new
 
 
+@functools.cache
+def seam_attribute() -> str:
+    """Where this Blender keeps UV seams: ".uv_seam" in 4.2, "uv_seam" by 4.5 (the version
+    matrix found 4.5 differs from 4.2; 4.3 and 4.4 are not tested), so it is asked of Blender
+    once: a seam marked on a scratch mesh shows which attribute it lands in."""
+    me = bpy.data.meshes.new("quadmesh seam probe")
+    try:
+        me.from_pydata([(0, 0, 0), (1, 0, 0), (0, 1, 0)], [], [(0, 1, 2)])
+        me.edges[0].use_seam = True
+        names = [a.name for a in me.attributes if a.name.endswith("uv_seam")]
+    finally:
+        bpy.data.meshes.remove(me)
+    return names[0] if names else "uv_seam"
+
+
 def _uv_map(me, mesh) -> None:
     """A UV map "UVMap": the planar projection in the outline's plane, its bounding box mapped
     into [0, 1]² with the aspect kept (the longer side spans [0, 1])."""
@@ -310,9 +323,9 @@ def _mark_borders(me, mesh) -> None:
     border = border_edges_of(mesh.quads, mesh.regions, mesh.boundary_edges)
     flags = _member(keys, border[:, 0] * n + border[:, 1])
     # The edge attributes, not the RNA flags: edges.foreach_set("use_seam") costs ~0.9 s per
-    # flag on a million quads, an attribute write ~1 ms. The seam attribute's name changed in
-    # Blender 5.0 (tests read use_seam back to check the right one was written).
-    for name in ("sharp_edge", SEAM_ATTRIBUTE):
+    # flag on a million quads, an attribute write ~1 ms. The seam attribute's name differs
+    # between versions (tests read use_seam back to check the right one was written).
+    for name in ("sharp_edge", seam_attribute()):
         attr = me.attributes.get(name) or me.attributes.new(name, "BOOLEAN", "EDGE")
         attr.data.foreach_set("value", flags)
 

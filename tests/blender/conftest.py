@@ -11,13 +11,14 @@ from __future__ import annotations
 import importlib.abc
 import importlib.machinery
 import os
-import subprocess
 import sys
 import sysconfig
 import tempfile
 from pathlib import Path
 
 import pytest
+
+from tools.blender_matrix import build_zip
 
 ROOT = Path(__file__).resolve().parents[2]
 USER = Path(tempfile.mkdtemp(prefix="quadmesh-blender-"))
@@ -44,16 +45,16 @@ bpy = pytest.importorskip("bpy", reason="the bpy wheel (Blender as a module) is 
 MODULE = "bl_ext.user_default.quadmesh"
 
 
+def pytest_report_header(config):
+    return f"Blender {bpy.app.version_string} (bpy wheel), Python {sys.version.split()[0]}"
+
+
 def _build_zip() -> Path:
-    subprocess.run(
-        [sys.executable, str(ROOT / "tools" / "build_extension.py")],
-        check=True,
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-    )
-    zips = sorted((ROOT / "dist").glob("quadmesh-*-linux_x64.zip"))
-    assert zips, "make build produced no linux-x64 zip"
-    return zips[-1]
+    """The zip to install: ``QUADMESH_ZIP`` (the version matrix builds it once for every
+    version), else a fresh build."""
+    if os.environ.get("QUADMESH_ZIP"):
+        return Path(os.environ["QUADMESH_ZIP"])
+    return build_zip()
 
 
 @pytest.fixture(scope="session")
