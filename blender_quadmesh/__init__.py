@@ -1,15 +1,17 @@
 """QuadMesh for Blender: fill planar curves, text and edge loops with all-quad meshes.
 
-Registers the classes and the Object-menu entry; nothing else happens here.
+Registers the classes, the Object-menu entries and the Live handler; nothing else happens here.
 """
 
 import bpy
 
-from . import operators, panel, properties
+from . import live, operators, panel, properties
 
 classes = (
     properties.QuadMeshSettings,
+    properties.QuadMeshResult,
     operators.OBJECT_OT_quadmesh_fill,
+    operators.OBJECT_OT_quadmesh_update,
     panel.VIEW3D_PT_quadmesh,
 )
 
@@ -18,11 +20,15 @@ def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     bpy.types.Scene.quadmesh = bpy.props.PointerProperty(type=properties.QuadMeshSettings)
+    bpy.types.Object.quadmesh = bpy.props.PointerProperty(type=properties.QuadMeshResult)
     bpy.types.VIEW3D_MT_object.append(panel.menu_entry)
+    live.register()
 
 
 def unregister():
+    live.unregister()
     bpy.types.VIEW3D_MT_object.remove(panel.menu_entry)
+    del bpy.types.Object.quadmesh
     del bpy.types.Scene.quadmesh
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

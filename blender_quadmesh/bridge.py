@@ -8,8 +8,8 @@ edge chains are hanging curves. Everything is in object-local space, fitted to o
 (non-planar input is refused with the measured deviation), and handed to the core as 2-D
 curves.
 
-Writing: one new mesh object per input, in the input's collections and with its transform, built
-with bulk ``foreach_set`` writes (no per-element Python loops), with face attributes
+Writing: one new mesh object per input, in the input's collections and with its transform (or,
+re-filling, the result's own mesh emptied and written again), built with bulk ``foreach_set`` writes (no per-element Python loops), with face attributes
 ``quadmesh_region`` (int) and ``quadmesh_quality`` (float, the face's smallest angle in degrees),
 boundary and region-border edges marked sharp and as seams, and a UV map "UVMap" (the outline's
 plane, its bounding box into [0, 1]² with the aspect kept).
@@ -239,12 +239,31 @@ def _planar(loops, ob, points=None) -> Outline:
 
 def write_mesh(ob, outline: Outline, mesh, region_materials: bool = False):
     """Create ``<name>_quads`` beside ``ob`` from a core ``QuadMesh``; return the new object."""
+    me = bpy.data.meshes.new(f"{ob.name}_quads")
+    _write_geometry(me, outline, mesh, region_materials)
+    new = bpy.data.objects.new(me.name, me)
+    for collection in ob.users_collection:
+        collection.objects.link(new)
+    new.matrix_world = ob.matrix_world.copy()
+    return new
+
+
+def replace_mesh(result, outline: Outline, mesh, region_materials: bool = False) -> None:
+    """Put a new fill into ``result``'s own mesh: the same object and mesh (name, transform,
+    modifiers, materials, custom properties kept); the geometry and its attributes are new."""
+    me = result.data
+    me.clear_geometry()  # keeps the materials; removes the attributes and UV maps
+    _write_geometry(me, outline, mesh, region_materials)
+
+
+def _write_geometry(me, outline: Outline, mesh, region_materials: bool) -> None:
+    """The quads, their attributes, marked edges, UV map and region materials into ``me``
+    (empty)."""
     xyz = (
         outline.origin[None, :]
         + mesh.vertices[:, :1] * outline.axis_u[None, :]
         + mesh.vertices[:, 1:2] * outline.axis_v[None, :]
     )
-    me = bpy.data.meshes.new(f"{ob.name}_quads")
     nv, nf = len(xyz), mesh.n_quads
     me.vertices.add(nv)
     me.loops.add(4 * nf)
@@ -266,21 +285,21 @@ def write_mesh(ob, outline: Outline, mesh, region_materials: bool = False):
     _mark_borders(me, mesh)
     _uv_map(me, mesh)
     if region_materials:
-        for r in np.unique(mesh.regions).tolist():
-            mat = bpy.data.materials.get(f"QuadMesh region {r}") or bpy.data.materials.new(
-                f"QuadMesh region {r}"
-            )
-            me.materials.append(mat)
-        index = np.searchsorted(np.unique(mesh.regions), mesh.regions).astype(np.int32)
-        me.polygons.foreach_set("material_index", index)
+        _region_materials(me, mesh)
     # No me.validate() here: the core's mesh is valid by construction and the tests assert that
     # validate() finds nothing to repair; on a million quads it cost over a second.
 
-    new = bpy.data.objects.new(me.name, me)
-    for collection in ob.users_collection:
-        collection.objects.link(new)
-    new.matrix_world = ob.matrix_world.copy()
-    return new
+
+def _region_materials(me, mesh) -> None:
+    """A material "QuadMesh region <r>" per region, added to ``me``'s slots where missing (a
+    re-fill keeps the slots it has), and each face's index pointing at its region's."""
+    regions = np.unique(mesh.regions).tolist()
+    for r in regions:
+        name = f"QuadMesh region {r}"
+        if me.materials.find(name) < 0:
+            me.materials.append(bpy.data.materials.get(name) or bpy.data.materials.new(name))
+    slot = np.array([me.materials.find(f"QuadMesh region {r}") for r in regions], np.int32)
+    me.polygons.foreach_set("material_index", slot[np.searchsorted(regions, mesh.regions)])
 
 
 @functools.cache

@@ -26,33 +26,123 @@ MODAL_FROM = 100_000
 
 
 class FillJob(NamedTuple):
-    """One selected input, read and validated: its outline, its domain, and the sizes in the
-    outline's own units (None: the core's default)."""
+    """One input, read and validated: its outline, its domain, the sizes in the outline's own
+    units (None: the core's default), the options it is filled with (an operator, or a result's
+    stored ones) and the result it goes into (None: a new object)."""
 
     ob: object
     outline: object
     domain: object
     size: float | None
     max_size: float | None
+    options: object
+    target: object
 
 
-class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
-    """Fill the selected curves, text and edge-loop meshes with all-quad meshes"""
+class FillError(Exception):
+    """What to tell the user, in Blender's words; nothing has been changed."""
+
+
+def result_of(ob):
+    """The result filled from ``ob``: its ``<name>_quads`` if that is one, else the first by
+    name (a duplicated result remembers the same source), or None."""
+    found = sorted(
+        (o for o in bpy.data.objects if o.type == "MESH" and o.quadmesh.source == ob),
+        key=lambda o: (o.name != f"{ob.name}_quads", o.name),
+    )
+    return found[0] if found else None
+
+
+def read_job(ob, options, depsgraph, target) -> FillJob:
+    """``ob`` read and validated for a fill with ``options``; raises ``FillError``."""
+    if 0 < options.per_turn < 3:
+        raise FillError("Edges per Turn must be 0 (off) or at least 3")
+    if options.max_size > 0 and 0 < options.max_size < options.size:
+        raise FillError("Max Element Size must be at least the Element Size")
+    try:
+        outline = bridge.read_outline(ob, depsgraph)
+        domain = outline.domain.validated(options.fill)
+    except OpenCurvesError as exc:
+        raise FillError(bridge.open_outline_message(ob, exc.curves)) from exc
+    except QuadMeshError as exc:
+        raise FillError(f"{ob.name}: {exc}") from exc
+    size = options.size / outline.scale if options.size > 0 else None
+    max_size = options.max_size / outline.scale if options.max_size > 0 else None
+    return FillJob(ob, outline, domain, size, max_size, options, target)
+
+
+def estimated(job: FillJob) -> float:
+    return estimate_elements(job.domain, job.size, job.max_size)
+
+
+def mesh_jobs(jobs, progress=None) -> list:
+    """``(job, mesh)`` for every job; raises the first core error (tagged with the object's
+    name)."""
+    results = []
+    for k, job in enumerate(jobs):
+
+        def report(stage, fraction, k=k):
+            return progress is None or progress((k + fraction) / len(jobs))
+
+        o = job.options
+        try:
+            mesh = quad_mesh(
+                job.domain,
+                job.size,
+                repel=o.repel,
+                quality=o.quality,
+                grading=o.grading,
+                max_size=job.max_size,
+                size_from_curvature=o.per_turn or None,
+                sharp_angle=math.degrees(o.sharp_angle),
+                max_elements=o.max_elements,
+                progress=report,
+            )
+        except QuadMeshError as exc:
+            raise QuadMeshError(f"{job.ob.name}: {exc}") from exc
+        results.append((job, mesh))
+    return results
+
+
+def write_results(results) -> list:
+    """Each mesh into its job's result (emptied and re-filled in place), or a new object beside
+    its source; each result remembers its source and options. Returns the results."""
+    written = []
+    for job, mesh in results:
+        region_materials = job.options.region_materials
+        if job.target is not None:
+            bridge.replace_mesh(job.target, job.outline, mesh, region_materials)
+            result = job.target
+        else:
+            result = bridge.write_mesh(job.ob, job.outline, mesh, region_materials)
+        properties.copy_options(job.options, result.quadmesh)
+        result.quadmesh.source, result.quadmesh.source_name = job.ob, job.ob.name
+        written.append(result)
+    return written
+
+
+def record(context, results, seconds: float) -> str:
+    """The fill's figures into the sidebar's settings; the message to report."""
+    total = sum(m.n_quads for _, m in results)
+    settings = context.scene.quadmesh
+    settings.last_elements = total
+    settings.last_theta_min = math.radians(min(float(min_angles(m).min()) for _, m in results))
+    settings.last_theta_max = math.radians(max(quality(m)["theta_max"] for _, m in results))
+    settings.last_seconds = seconds
+    return (
+        f"QuadMesh: {total:,} quads in {len(results)} object(s), angles "
+        f"{math.degrees(settings.last_theta_min):.1f}°–"
+        f"{math.degrees(settings.last_theta_max):.1f}°"
+    )
+
+
+class OBJECT_OT_quadmesh_fill(properties.FillOptions, bpy.types.Operator):
+    """Fill the selected curves, text and edge-loop meshes with all-quad meshes (a source that
+    has a result already re-fills it in place)"""
 
     bl_idname = "object.quadmesh_fill"
     bl_label = "Quad Mesh Fill"
     bl_options = {"REGISTER", "UNDO"}
-
-    size: properties.size_property()
-    max_size: properties.max_size_property()
-    per_turn: properties.per_turn_property()
-    repel: properties.repel_property()
-    fill: properties.fill_property()
-    quality: properties.quality_property()
-    sharp_angle: properties.sharp_angle_property()
-    grading: properties.grading_property()
-    max_elements: properties.max_elements_property()
-    region_materials: properties.materials_property()
 
     @classmethod
     def poll(cls, context):
@@ -61,81 +151,28 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
     # -- the three steps --------------------------------------------------------------------
     def _read(self, context):
         """A ``FillJob`` for every selected input, or None after a report."""
-        inputs = [ob for ob in context.selected_objects if ob.type in bridge.SUPPORTED]
+        inputs = fill_inputs(context.selected_objects)
         if not inputs:
             self.report({"ERROR"}, "Select curve, text or edge-loop mesh objects to fill")
             return None
-        if 0 < self.per_turn < 3:
-            self.report({"ERROR"}, "Edges per Turn must be 0 (off) or at least 3")
-            return None
         depsgraph = context.evaluated_depsgraph_get()
-        jobs = []
-        for ob in inputs:
-            try:
-                outline = bridge.read_outline(ob, depsgraph)
-                domain = outline.domain.validated(self.fill)
-            except OpenCurvesError as exc:
-                self.report({"ERROR"}, bridge.open_outline_message(ob, exc.curves))
-                return None
-            except QuadMeshError as exc:
-                self.report({"ERROR"}, f"{ob.name}: {exc}")
-                return None
-            size = self.size / outline.scale if self.size > 0 else None
-            if self.max_size > 0 and 0 < self.max_size < self.size:
-                self.report({"ERROR"}, "Max Element Size must be at least the Element Size")
-                return None
-            max_size = self.max_size / outline.scale if self.max_size > 0 else None
-            jobs.append(FillJob(ob, outline, domain, size, max_size))
-        return jobs
+        try:
+            return [read_job(ob, self, depsgraph, result_of(ob)) for ob in inputs]
+        except FillError as exc:
+            self.report({"ERROR"}, str(exc))
+            return None
 
     def _mesh(self, jobs, progress=None):
-        """Mesh every job; raises the first core error (tagged with the object's name)."""
-        results = []
-        for k, (ob, outline, domain, size, max_size) in enumerate(jobs):
-
-            def report(stage, fraction, k=k):
-                return progress is None or progress((k + fraction) / len(jobs))
-
-            try:
-                mesh = quad_mesh(
-                    domain,
-                    size,
-                    repel=self.repel,
-                    quality=self.quality,
-                    grading=self.grading,
-                    max_size=max_size,
-                    size_from_curvature=self.per_turn or None,
-                    sharp_angle=math.degrees(self.sharp_angle),
-                    max_elements=self.max_elements,
-                    progress=report,
-                )
-            except QuadMeshError as exc:
-                raise QuadMeshError(f"{ob.name}: {exc}") from exc
-            results.append((ob, outline, mesh))
-        return results
+        return mesh_jobs(jobs, progress)
 
     def _write(self, context, results, seconds):
         for ob in context.selected_objects:
             ob.select_set(False)
-        created = [bridge.write_mesh(ob, o, m, self.region_materials) for ob, o, m in results]
-        context.view_layer.objects.active = created[-1]
-        for new in created:
-            new.select_set(True)
-        total = sum(m.n_quads for _, _, m in results)
-        q = [quality(m) for _, _, m in results]
-        settings = context.scene.quadmesh
-        settings.last_elements = total
-        settings.last_theta_min = math.radians(
-            min(float(min_angles(m).min()) for _, _, m in results)
-        )
-        settings.last_theta_max = math.radians(max(r["theta_max"] for r in q))
-        settings.last_seconds = seconds
-        self.report(
-            {"INFO"},
-            f"QuadMesh: {total:,} quads in {len(created)} object(s), angles "
-            f"{math.degrees(settings.last_theta_min):.1f}°–"
-            f"{math.degrees(settings.last_theta_max):.1f}°",
-        )
+        written = write_results(results)
+        context.view_layer.objects.active = written[-1]
+        for ob in written:
+            ob.select_set(True)
+        self.report({"INFO"}, record(context, results, seconds))
         return {"FINISHED"}
 
     # -- entry points -----------------------------------------------------------------------
@@ -161,7 +198,7 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
         jobs = self._read(context)
         if jobs is None:
             return {"CANCELLED"}
-        estimate = sum(estimate_elements(j.domain, j.size, j.max_size) for j in jobs)
+        estimate = sum(estimated(j) for j in jobs)
         if estimate < MODAL_FROM:
             return self.execute(context)
         self._jobs, self._start = jobs, time.perf_counter()
@@ -204,3 +241,70 @@ class OBJECT_OT_quadmesh_fill(bpy.types.Operator):
             self.report({"ERROR"}, str(self._error))
             return {"CANCELLED"}
         return self._write(context, self._results, time.perf_counter() - self._start)
+
+
+def fill_inputs(selected) -> list:
+    """The objects to fill: the selected curves, text and meshes, where a selected result
+    stands for its source (filling it again re-fills it with the new options), each once."""
+    out = []
+    for ob in selected:
+        source = ob.quadmesh.source if ob.type == "MESH" else None
+        if source is not None:
+            ob = source
+        if ob.type in bridge.SUPPORTED and ob not in out:
+            out.append(ob)
+    return out
+
+
+class OBJECT_OT_quadmesh_update(bpy.types.Operator):
+    """Re-fill the selected QuadMesh results (or the results of the selected sources) in place,
+    with the options each was filled with"""
+
+    bl_idname = "object.quadmesh_update"
+    bl_label = "Quad Mesh Update"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.mode == "OBJECT"
+
+    def execute(self, context):
+        start = time.perf_counter()
+        targets = selected_results(context.selected_objects)
+        if not targets:
+            self.report({"ERROR"}, "Select QuadMesh results, or the objects they were filled from")
+            return {"CANCELLED"}
+        try:
+            jobs = [refill_job(t, context.evaluated_depsgraph_get()) for t in targets]
+            results = mesh_jobs(jobs)
+        except (FillError, QuadMeshError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        write_results(results)
+        self.report({"INFO"}, record(context, results, time.perf_counter() - start))
+        return {"FINISHED"}
+
+
+def selected_results(selected) -> list:
+    """The results among ``selected`` and those of the selected sources, each once."""
+    out = [ob for ob in selected if is_result(ob)]
+    for ob in selected:
+        result = result_of(ob)
+        if result is not None and result not in out:
+            out.append(result)
+    return out
+
+
+def is_result(ob) -> bool:
+    return ob.type == "MESH" and bool(ob.quadmesh.source_name)
+
+
+def refill_job(result, depsgraph) -> FillJob:
+    """The job that re-fills ``result`` from its source with its stored options."""
+    source = result.quadmesh.source
+    if source is None:
+        raise FillError(
+            f"{result.name}: {result.quadmesh.source_name!r}, the object it was filled from, "
+            "no longer exists"
+        )
+    return read_job(source, result.quadmesh, depsgraph, result)

@@ -2,20 +2,8 @@
 
 import bpy
 
-from .operators import OBJECT_OT_quadmesh_fill
-
-OPTIONS = (
-    "size",
-    "max_size",
-    "per_turn",
-    "repel",
-    "fill",
-    "quality",
-    "sharp_angle",
-    "grading",
-    "max_elements",
-    "region_materials",
-)
+from .operators import OBJECT_OT_quadmesh_fill, OBJECT_OT_quadmesh_update, is_result
+from .properties import OPTION_NAMES, copy_options
 
 
 class VIEW3D_PT_quadmesh(bpy.types.Panel):
@@ -29,11 +17,13 @@ class VIEW3D_PT_quadmesh(bpy.types.Panel):
         settings = context.scene.quadmesh
         layout = self.layout
         layout.use_property_split = True
-        for name in OPTIONS:
+        for name in OPTION_NAMES:
             layout.prop(settings, name)
         op = layout.operator(OBJECT_OT_quadmesh_fill.bl_idname, icon="MESH_GRID")
-        for name in OPTIONS:
-            setattr(op, name, getattr(settings, name))
+        copy_options(settings, op)
+        ob = context.active_object
+        if ob is not None and is_result(ob):
+            draw_result(layout, ob)
         if settings.last_elements:
             box = layout.box()
             box.label(text=f"Last fill: {settings.last_elements:,} quads")
@@ -43,5 +33,18 @@ class VIEW3D_PT_quadmesh(bpy.types.Panel):
             )
 
 
+def draw_result(layout, ob) -> None:
+    """The active result: its source, Live, its status, and Update."""
+    record = ob.quadmesh
+    box = layout.box()
+    source = record.source.name if record.source is not None else f"{record.source_name} (deleted)"
+    box.label(text=f"Filled from {source}", icon="OUTLINER_OB_MESH")
+    box.prop(record, "live")
+    if record.live_status:
+        box.label(text=record.live_status, icon="INFO")
+    box.operator(OBJECT_OT_quadmesh_update.bl_idname, icon="FILE_REFRESH")
+
+
 def menu_entry(self, context):
     self.layout.operator(OBJECT_OT_quadmesh_fill.bl_idname, icon="MESH_GRID")
+    self.layout.operator(OBJECT_OT_quadmesh_update.bl_idname, icon="FILE_REFRESH")

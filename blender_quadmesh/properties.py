@@ -1,4 +1,6 @@
-"""The settings shown in the sidebar panel, and the last result, stored on the Scene."""
+"""The fill's options, and where they are kept: the sidebar's settings on the Scene, and on every
+result object the source it was filled from and the options it was filled with (so it can be
+re-filled in place, by hand or live)."""
 
 import math
 
@@ -120,7 +122,9 @@ def materials_property():
     )
 
 
-class QuadMeshSettings(bpy.types.PropertyGroup):
+class FillOptions:
+    """The options of one fill: shared by the operators, the sidebar and every result."""
+
     size: size_property()
     max_size: max_size_property()
     per_turn: per_turn_property()
@@ -132,7 +136,45 @@ class QuadMeshSettings(bpy.types.PropertyGroup):
     max_elements: max_elements_property()
     region_materials: materials_property()
 
+
+#: The names of the fill's options, in the sidebar's order.
+OPTION_NAMES = tuple(FillOptions.__annotations__)
+
+
+def copy_options(source, target) -> None:
+    """Every fill option of ``source`` (an operator, the settings, a result) onto ``target``."""
+    for name in OPTION_NAMES:
+        setattr(target, name, getattr(source, name))
+
+
+class QuadMeshSettings(FillOptions, bpy.types.PropertyGroup):
+    """The sidebar's options and the last fill's figures (``Scene.quadmesh``)."""
+
     last_elements: bpy.props.IntProperty(name="Elements", default=0)
     last_theta_min: bpy.props.FloatProperty(name="Min Angle", default=0.0, subtype="ANGLE")
     last_theta_max: bpy.props.FloatProperty(name="Max Angle", default=0.0, subtype="ANGLE")
     last_seconds: bpy.props.FloatProperty(name="Time", default=0.0, unit="TIME_ABSOLUTE")
+
+
+class QuadMeshResult(FillOptions, bpy.types.PropertyGroup):
+    """What a result object remembers (``Object.quadmesh``): its source and the options it was
+    filled with; ``live`` re-fills it when the source changes (``live.py``). A mesh is a result
+    when ``source_name`` is set (``source`` turns None when its object is deleted)."""
+
+    source: bpy.props.PointerProperty(
+        name="Source",
+        type=bpy.types.Object,
+        description="The object this mesh was filled from",
+    )
+    source_name: bpy.props.StringProperty(
+        name="Source Name",
+        description="The source's name when it was filled (said when the source is gone)",
+    )
+    live: bpy.props.BoolProperty(
+        name="Live",
+        description="Re-fill this mesh when its source changes (paused on large fills, during "
+        "playback and while rendering)",
+        default=False,
+    )
+    live_pending: bpy.props.BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
+    live_status: bpy.props.StringProperty(name="Live Status", default="", options={"SKIP_SAVE"})

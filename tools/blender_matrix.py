@@ -29,6 +29,10 @@ ROOT = Path(__file__).resolve().parent.parent
 VERSIONS = ROOT / "tests" / "blender" / "versions"
 VENVS = ROOT / ".venvs"
 
+#: Seconds one version's tests may take (about 15 here): a Blender that hangs, at exit say,
+#: fails the run instead of stalling it.
+TIMEOUT = 300
+
 
 def versions() -> list[tuple[str, Path]]:
     """``(version, requirements file)``, oldest first."""
@@ -115,10 +119,13 @@ def main(argv: list[str] | None = None) -> int:
         start = time.perf_counter()
         print(f"== Blender {version} ({requirements.name}) ==", flush=True)
         env = dict(os.environ, QUADMESH_ZIP=str(zip_path))
-        done = subprocess.run(
-            [str(python), "-m", "pytest", "tests/blender", "-q", *pytest_args], cwd=ROOT, env=env
-        )
-        status = "passed" if done.returncode == 0 else f"failed (pytest exit {done.returncode})"
+        command = [str(python), "-m", "pytest", "tests/blender", "-q", *pytest_args]
+        try:
+            done = subprocess.run(command, cwd=ROOT, env=env, timeout=TIMEOUT)
+            code = done.returncode
+            status = "passed" if code == 0 else f"failed (pytest exit {code})"
+        except subprocess.TimeoutExpired:
+            status = f"did not finish in {TIMEOUT} s"
         rows.append((version, status, time.perf_counter() - start))
     print("\nBlender version matrix:")
     for version, status, seconds in rows:

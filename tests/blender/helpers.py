@@ -99,3 +99,20 @@ def boundary_loops(ob) -> int:
             v = parent[v]
         roots.add(int(v))
     return len(roots)
+
+
+def fill(**kw):
+    import bpy
+
+    return bpy.ops.object.quadmesh_fill(**kw)
+
+
+def select_only(*objects):
+    """Select exactly ``objects``, the last one active."""
+    import bpy
+
+    for ob in bpy.context.scene.objects:
+        ob.select_set(False)
+    for ob in objects:
+        ob.select_set(True)
+    bpy.context.view_layer.objects.active = objects[-1]

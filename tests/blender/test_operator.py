@@ -15,7 +15,9 @@ from .helpers import (
     boundary_loops,
     face_regions,
     faces_and_world_positions,
+    fill,
     quad_angles_and_area,
+    select_only,
     snapshot,
 )
 
@@ -24,18 +26,6 @@ DATA = Path(__file__).resolve().parents[1] / "data"
 
 def vendored():
     return importlib.import_module(MODULE + ".core")
-
-
-def fill(**kw):
-    return bpy.ops.object.quadmesh_fill(**kw)
-
-
-def select_only(*objects):
-    for ob in bpy.context.scene.objects:
-        ob.select_set(False)
-    for ob in objects:
-        ob.select_set(True)
-    bpy.context.view_layer.objects.active = objects[-1]
 
 
 def outline_of(ob):
