@@ -3,7 +3,8 @@
 Reading: Bézier splines are sampled at the curve's own resolution (the points ``to_mesh()``
 would give), poly splines point by point, NURBS and anything else through the evaluated mesh;
 text objects through their evaluated curve; mesh objects through their wire edges, or else the
-boundary of their faces, and their loose vertices as isolated points. Open splines and open
+boundary of their faces, and their loose vertices as isolated points; Grease Pencil drawings
+through the strokes of the current frame (cyclic strokes are outlines). Open splines and open
 edge chains are hanging curves. Everything is in object-local space, fitted to one plane
 (non-planar input is refused with the measured deviation), and handed to the core as 2-D
 curves.
@@ -26,7 +27,11 @@ from .core import Curve, Domain, InvalidDomainError
 from .core.mesh import border_edges_of
 from .core.quality import min_angles
 
-SUPPORTED = {"CURVE", "FONT", "MESH"}
+SUPPORTED = {"CURVE", "FONT", "MESH", "GREASEPENCIL", "GPENCIL"}
+
+#: Grease Pencil object types: "GREASEPENCIL" (v3, Blender 4.3 and later) and "GPENCIL" (the
+#: legacy kind, all 4.2 has).
+PENCILS = {"GREASEPENCIL", "GPENCIL"}
 
 
 #: Marks an edge of a net with junctions in the (points, closed) pairs the readers return.
@@ -61,6 +66,12 @@ def open_outline_message(ob, curves) -> str:
             f"{ob.name}: nothing to fill: its edges form no closed loop. Close the outline "
             "(in Edit Mode select its two ends and press F), then fill again"
         )
+    if ob.type in PENCILS:
+        return (
+            f"{ob.name}: nothing to fill: its strokes are open (not cyclic). Make a stroke "
+            "cyclic to fill it (Edit Mode: Stroke > Toggle Cyclic), or draw it closed; an open "
+            "stroke is carried as a line only inside a closed one"
+        )
     simple = ob.type == "CURVE" and all(sp.type in ("BEZIER", "POLY") for sp in ob.data.splines)
     which = ", ".join(str(c + 1) for c in curves[:3]) if simple else ""
     splines = f"spline {which} is" if len(curves) == 1 else f"splines {which} are"
@@ -73,7 +84,8 @@ def open_outline_message(ob, curves) -> str:
 
 
 def read_outline(ob, depsgraph) -> Outline:
-    """Read ``ob`` (CURVE, FONT or MESH) as a planar outline; raise a core error if unusable."""
+    """Read ``ob`` (CURVE, FONT, MESH or Grease Pencil) as a planar outline; raise a core
+    error if unusable."""
     points = np.zeros((0, 3))
     if ob.type == "MESH":
         loops = _mesh_loops(ob.data)
@@ -87,11 +99,71 @@ def read_outline(ob, depsgraph) -> Outline:
             ob_eval.to_curve_clear()
         if not loops:
             raise InvalidDomainError("the text object has no characters with outlines to fill")
+    elif ob.type in PENCILS:
+        loops = _pencil_loops(ob, depsgraph)
+        if not loops:
+            raise InvalidDomainError(
+                f"{ob.name} has no strokes to fill on its visible layers at frame "
+                f"{depsgraph.scene.frame_current}"
+            )
     else:
         loops = _curve_loops(ob.data, ob.evaluated_get(depsgraph), depsgraph)
     if not loops:
         raise InvalidDomainError(f"{ob.name} has no splines or edge loops to fill")
     return _planar(loops, ob, points)
+
+
+def _pencil_loops(ob, depsgraph) -> list:
+    """``(points (n, 3), cyclic)`` per stroke of a Grease Pencil drawing: the frame shown at the
+    scene's current frame on every visible layer, each layer's own transform applied (object-
+    local, as curves are). A cyclic stroke is an outline, an open one a hanging curve."""
+    now = depsgraph.scene.frame_current
+    v3 = ob.type == "GREASEPENCIL"
+    data = ob.evaluated_get(depsgraph).data if v3 else ob.data
+    loops = []
+    for layer in data.layers:
+        if layer.hide:
+            continue
+        matrix = np.array(layer.matrix_local if v3 else layer.matrix_layer)
+        strokes = _drawing_strokes(layer.get_frame_at(now)) if v3 else _legacy_strokes(layer, now)
+        for points, cyclic in strokes:
+            if len(points) >= 2:
+                loops.append((points @ matrix[:3, :3].T + matrix[:3, 3], cyclic))
+    return loops
+
+
+def _drawing_strokes(frame) -> list:
+    """A v3 frame's strokes, read in bulk from the drawing's attributes."""
+    if frame is None:
+        return []
+    drawing = frame.drawing
+    n = len(drawing.strokes)
+    if n == 0:
+        return []
+    position = drawing.attributes["position"]
+    xyz = np.empty(len(position.data) * 3)
+    position.data.foreach_get("vector", xyz)
+    offsets = np.empty(n + 1, np.int64)
+    drawing.curve_offsets.foreach_get("value", offsets)
+    cyclic = np.zeros(n, bool)
+    if "cyclic" in drawing.attributes:  # absent where no stroke is cyclic
+        drawing.attributes["cyclic"].data.foreach_get("value", cyclic)
+    xyz = xyz.reshape(-1, 3)
+    return [(xyz[offsets[k] : offsets[k + 1]], bool(cyclic[k])) for k in range(n)]
+
+
+def _legacy_strokes(layer, now: int) -> list:
+    """A legacy (4.2) layer's strokes on the last frame at or before ``now``."""
+    frames = [f for f in layer.frames if f.frame_number <= now] or list(layer.frames)[:1]
+    if not frames:
+        return []
+    frame = max(frames, key=lambda f: f.frame_number)
+    out = []
+    for stroke in frame.strokes:
+        co = np.empty(len(stroke.points) * 3)
+        stroke.points.foreach_get("co", co)
+        out.append((co.reshape(-1, 3), bool(stroke.use_cyclic)))
+    return out
 
 
 def _loose_vertices(me) -> np.ndarray:
@@ -219,9 +291,14 @@ def _planar(loops, ob, points=None) -> Outline:
         axis_v = np.cross(normal, axis_u)
     deviation = float(np.abs((pts - origin) @ normal).max())
     if deviation > PLANARITY * extent:
+        hint = (
+            "draw it on one plane (a fixed drawing plane, not on surfaces)"
+            if ob.type in PENCILS
+            else "flatten it or fill a planar outline"
+        )
         raise InvalidDomainError(
             f"{ob.name} is not planar: its points are up to {deviation:.4g} from their best-fit "
-            f"plane (allowed {PLANARITY * extent:.2g}); flatten it or fill a planar outline"
+            f"plane (allowed {PLANARITY * extent:.2g}); {hint}"
         )
     curves, graph = [], []
     for p, closed in loops:

@@ -240,7 +240,7 @@ def test_three_objects_at_once(scene):
 @pytest.mark.parametrize(
     "make,kw,message",
     [
-        ("nothing", {}, "Select curve, text or edge-loop mesh"),
+        ("nothing", {}, "Select curve, text, Grease Pencil or edge-loop mesh"),
         ("open_curve", {}, r"BézierCurve: nothing to fill: spline 1 is open \(not cyclic\)\. Make"),
         ("open_edges", {}, "its edges form no closed loop"),
         ("non_planar", {}, "is not planar: its points are up to"),
