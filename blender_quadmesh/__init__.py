@@ -1,11 +1,12 @@
 """QuadMesh for Blender: fill planar curves, text and edge loops with all-quad meshes.
 
-Registers the classes, the Object-menu entries and the Live handler; nothing else happens here.
+Registers the classes, the Object-menu entries, the Live handler and the ``blender --command
+quadmesh`` command; nothing else happens here.
 """
 
 import bpy
 
-from . import live, operators, panel, properties
+from . import command, live, operators, panel, properties
 
 classes = (
     properties.QuadMeshSettings,
@@ -23,9 +24,11 @@ def register():
     bpy.types.Object.quadmesh = bpy.props.PointerProperty(type=properties.QuadMeshResult)
     bpy.types.VIEW3D_MT_object.append(panel.menu_entry)
     live.register()
+    command.REGISTRATION.register()
 
 
 def unregister():
+    command.REGISTRATION.unregister()
     live.unregister()
     bpy.types.VIEW3D_MT_object.remove(panel.menu_entry)
     del bpy.types.Object.quadmesh

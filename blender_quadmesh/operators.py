@@ -153,7 +153,9 @@ class OBJECT_OT_quadmesh_fill(properties.FillOptions, bpy.types.Operator):
         """A ``FillJob`` for every selected input, or None after a report."""
         inputs = fill_inputs(context.selected_objects)
         if not inputs:
-            self.report({"ERROR"}, "Select curve, text, Grease Pencil or edge-loop mesh objects to fill")
+            self.report(
+                {"ERROR"}, "Select curve, text, Grease Pencil or edge-loop mesh objects to fill"
+            )
             return None
         depsgraph = context.evaluated_depsgraph_get()
         try:
