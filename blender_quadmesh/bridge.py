@@ -24,6 +24,7 @@ import numpy as np
 import shapely
 
 from .core import Curve, Domain, InvalidDomainError
+from .core.errors import TooManyElementsError, UnresolvedFeatureError
 from .core.mesh import border_edges_of
 from .core.quality import min_angles
 
@@ -81,6 +82,45 @@ def open_outline_message(ob, curves) -> str:
         "it (Edit Mode: Curve > Toggle Cyclic, Alt+C); an open spline is carried as a line "
         "only inside a closed one"
     )
+
+
+def error_message(ob, outline: Outline, exc) -> str:
+    """A core error about ``ob``'s fill in Blender's words: the operator's option names, lengths
+    in the scene's units, places in world coordinates."""
+    if isinstance(exc, TooManyElementsError):
+        head = f"{ob.name}: about {exc.estimate:,.0f} quads, more than Max Elements ({exc.limit:,})"
+        if exc.size_needed is not None:
+            size = _length(exc.size_needed * outline.scale)
+            return f"{head}. Set Element Size to at least {size}, or raise Max Elements"
+        return (
+            f"{head}: the outline near {_place(ob, outline, exc.where)} needs finer faces. "
+            "Raise Max Elements, or simplify the outline there"
+        )
+    if isinstance(exc, UnresolvedFeatureError) and exc.where is not None:
+        return (
+            f"{ob.name}: the outline near {_place(ob, outline, exc.where)} has curves closer "
+            "together, or bending tighter, than faces 64 times finer than the Element Size can "
+            "follow. Lower the Element Size, or simplify the outline there"
+        )
+    return f"{ob.name}: {exc}"
+
+
+def _length(value: float) -> str:
+    """A length in the scene's units ("2.5 cm"), as Blender's fields show it."""
+    units = bpy.context.scene.unit_settings
+    try:
+        return bpy.utils.units.to_string(units.system, "LENGTH", value * units.scale_length)
+    except (ValueError, AttributeError):
+        return f"{value:.4g}"
+
+
+def _place(ob, outline: Outline, uv) -> str:
+    """A plane point of ``outline`` in world coordinates, as "(x, y, z)"."""
+    if uv is None:
+        return "somewhere"
+    local = outline.origin + uv[0] * outline.axis_u + uv[1] * outline.axis_v
+    world = np.array(ob.matrix_world) @ np.append(local, 1.0)
+    return "(" + ", ".join(f"{c:.4g}" for c in world[:3]) + ")"
 
 
 def read_outline(ob, depsgraph) -> Outline:

@@ -12,7 +12,7 @@ why in the same status; it never raises into Blender's handler loop.
 import bpy
 
 from .core import QuadMeshError
-from .operators import FillError, estimated, mesh_jobs, refill_job, write_results
+from .operators import FillError, described, estimated, mesh_jobs, refill_job, write_results
 
 #: Seconds the edits must pause before a live re-fill.
 DEBOUNCE = 0.3
@@ -85,7 +85,7 @@ def refill_live(result, depsgraph) -> str:
             )
         write_results(mesh_jobs([job]))
     except (FillError, QuadMeshError) as exc:
-        return f"Live: {exc}"
+        return f"Live: {described(exc)}"
     return ""
 
 

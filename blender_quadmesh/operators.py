@@ -18,7 +18,7 @@ from typing import NamedTuple
 import bpy
 
 from . import bridge, properties
-from .core import OpenCurvesError, QuadMeshError, estimate_elements, quad_mesh
+from .core import OpenCurvesError, QuadMeshError, estimate_elements, quad_mesh, quick_estimate
 from .core.quality import min_angles, quality
 
 #: From this many estimated quads on, a fill started from the UI runs modal and can be cancelled.
@@ -75,6 +75,30 @@ def estimated(job: FillJob) -> float:
     return estimate_elements(job.domain, job.size, job.max_size)
 
 
+#: The sidebar estimates at most this many selected objects (it reads them on every redraw).
+ESTIMATE_AT_MOST = 16
+
+
+def selection_estimate(context, options) -> str:
+    """The sidebar's line: about how many quads filling the selection with ``options`` makes
+    (``core.quick_estimate``: no validation, before any refinement), or "" when there is
+    nothing to estimate. Never raises: a panel that fails to draw shows nothing at all."""
+    inputs = fill_inputs(context.selected_objects)
+    if not inputs or len(inputs) > ESTIMATE_AT_MOST:
+        return ""
+    total = 0.0
+    try:
+        depsgraph = context.evaluated_depsgraph_get()
+        for ob in inputs:
+            outline = bridge.read_outline(ob, depsgraph)
+            size = options.size / outline.scale if options.size > 0 else None
+            max_size = options.max_size / outline.scale if options.max_size > 0 else None
+            total += quick_estimate(outline.domain, size, max_size)
+    except Exception:  # noqa: BLE001 - an outline the fill would refuse: it says why then
+        return ""
+    return f"About {total:,.0f} quads"
+
+
 def mesh_jobs(jobs, progress=None) -> list:
     """``(job, mesh)`` for every job; raises the first core error (tagged with the object's
     name)."""
@@ -99,9 +123,26 @@ def mesh_jobs(jobs, progress=None) -> list:
                 progress=report,
             )
         except QuadMeshError as exc:
-            raise QuadMeshError(f"{job.ob.name}: {exc}") from exc
+            raise MeshingError(job, exc) from exc
         results.append((job, mesh))
     return results
+
+
+class MeshingError(QuadMeshError):
+    """The core refused a job: ``described()`` says why in Blender's words (on the main thread:
+    it reads the object's transform and the scene's units)."""
+
+    def __init__(self, job: FillJob, cause: QuadMeshError):
+        super().__init__(f"{job.ob.name}: {cause}")
+        self.job, self.cause = job, cause
+
+    def described(self) -> str:
+        return bridge.error_message(self.job.ob, self.job.outline, self.cause)
+
+
+def described(exc: Exception) -> str:
+    """What to report for an error of a fill."""
+    return exc.described() if isinstance(exc, MeshingError) else str(exc)
 
 
 def write_results(results) -> list:
@@ -188,7 +229,7 @@ class OBJECT_OT_quadmesh_fill(properties.FillOptions, bpy.types.Operator):
         try:
             results = self._mesh(jobs, lambda f: wm.progress_update(int(100 * f)) or True)
         except QuadMeshError as exc:
-            self.report({"ERROR"}, str(exc))
+            self.report({"ERROR"}, described(exc))
             return {"CANCELLED"}
         finally:
             wm.progress_end()
@@ -240,7 +281,7 @@ class OBJECT_OT_quadmesh_fill(properties.FillOptions, bpy.types.Operator):
             self.report({"INFO"}, "QuadMesh: cancelled; nothing was created")
             return {"CANCELLED"}
         if self._error is not None:
-            self.report({"ERROR"}, str(self._error))
+            self.report({"ERROR"}, described(self._error))
             return {"CANCELLED"}
         return self._write(context, self._results, time.perf_counter() - self._start)
 
@@ -280,7 +321,7 @@ class OBJECT_OT_quadmesh_update(bpy.types.Operator):
             jobs = [refill_job(t, context.evaluated_depsgraph_get()) for t in targets]
             results = mesh_jobs(jobs)
         except (FillError, QuadMeshError) as exc:
-            self.report({"ERROR"}, str(exc))
+            self.report({"ERROR"}, described(exc))
             return {"CANCELLED"}
         write_results(results)
         self.report({"INFO"}, record(context, results, time.perf_counter() - start))

@@ -2,7 +2,12 @@
 
 import bpy
 
-from .operators import OBJECT_OT_quadmesh_fill, OBJECT_OT_quadmesh_update, is_result
+from .operators import (
+    OBJECT_OT_quadmesh_fill,
+    OBJECT_OT_quadmesh_update,
+    is_result,
+    selection_estimate,
+)
 from .properties import OPTION_NAMES, copy_options
 
 
@@ -19,6 +24,9 @@ class VIEW3D_PT_quadmesh(bpy.types.Panel):
         layout.use_property_split = True
         for name in OPTION_NAMES:
             layout.prop(settings, name)
+        estimate = selection_estimate(context, settings)
+        if estimate:
+            layout.label(text=estimate, icon="MOD_REMESH")
         op = layout.operator(OBJECT_OT_quadmesh_fill.bl_idname, icon="MESH_GRID")
         copy_options(settings, op)
         ob = context.active_object

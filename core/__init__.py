@@ -21,7 +21,7 @@ from .errors import (
     UnresolvedFeatureError,
 )
 from .mesh import QuadMesh
-from .pipeline import estimate_elements, quad_mesh
+from .pipeline import estimate_elements, quad_mesh, quick_estimate
 from .quality import quality
 
 __all__ = [
@@ -38,6 +38,7 @@ __all__ = [
     "ValidDomain",
     "domain",
     "estimate_elements",
+    "quick_estimate",
     "quad_mesh",
     "quality",
 ]

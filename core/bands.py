@@ -168,13 +168,17 @@ def refined_bands(job: MeshJob, depth: np.ndarray, failure: Attempt) -> np.ndarr
             f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved at cell size "
             f"{s:.6g} ({reason}); refining further would give about {finer:,.0f} quads, more "
             f"than max_elements={max_elements:,}. Raise max_elements, or simplify the curve "
-            "there"
+            "there",
+            finer,
+            max_elements,
+            where=where,
         )
     if s / 2.0 < min_size * (1.0 - 1e-12):
         raise UnresolvedFeatureError(
             f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved even at cell "
             f"size {s:.6g} (min_size {min_size:.6g}): {reason}. Lower size or min_size, or "
-            "simplify the curve there"
+            "simplify the curve there",
+            where,
         )
     log.info(
         "not resolved at size %.6g near %s (%s); refining %d of %d curves",

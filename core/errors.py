@@ -30,11 +30,24 @@ class InvalidOptionError(QuadMeshError):
 
 
 class UnresolvedFeatureError(QuadMeshError):
-    """Refinement reached ``min_size`` without resolving a thin feature or a tight curve."""
+    """Refinement reached ``min_size`` without resolving a thin feature or a tight curve;
+    ``where`` is the place ``(x, y)`` (so a front end can say it in its own coordinates)."""
+
+    def __init__(self, message: str, where=None):
+        super().__init__(message)
+        self.where = None if where is None else (float(where[0]), float(where[1]))
 
 
 class TooManyElementsError(QuadMeshError):
-    """The requested size would produce more elements than ``max_elements`` allows."""
+    """The requested size would produce more elements than ``max_elements`` allows:
+    ``estimate`` quads against ``limit``; ``size_needed`` is the size that would fit (None where
+    refinement, not the size asked, passed the limit) and ``where`` the place that needed the
+    refinement (None before any)."""
+
+    def __init__(self, message: str, estimate: float, limit: int, size_needed=None, where=None):
+        super().__init__(message)
+        self.estimate, self.limit, self.size_needed = float(estimate), int(limit), size_needed
+        self.where = None if where is None else (float(where[0]), float(where[1]))
 
 
 class Cancelled(QuadMeshError):

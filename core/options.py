@@ -57,10 +57,14 @@ class Settings:
         if settings.size_field is not None:
             estimate += _field_estimate(dom, settings)
         if estimate > settings.max_elements:
+            needed = size * math.sqrt(estimate / settings.max_elements)
             raise TooManyElementsError(
                 f"size {size:.6g} would give about {estimate:,.0f} quads, more than max_elements="
-                f"{settings.max_elements:,}; use a size of at least "
-                f"{size * math.sqrt(estimate / settings.max_elements):.6g} or raise max_elements"
+                f"{settings.max_elements:,}; use a size of at least {needed:.6g} or raise "
+                "max_elements",
+                estimate,
+                settings.max_elements,
+                size_needed=needed,
             )
         return settings
 
@@ -147,10 +151,18 @@ def estimated_quads(
     area (a template cell beside a finer one makes up to two more).
     """
     length = dom.perimeter if refined_length is None else refined_length
+    return quads_for(length, dom.perimeter, dom.area, size, max_size)
+
+
+def quads_for(
+    length: float, perimeter: float, area: float, size: float, max_size: float | None
+) -> float:
+    """``estimated_quads``' formula on the curves' (refined) ``length``, their ``perimeter``
+    and the meshed ``area``."""
     per_length = length / size
-    depth = math.log2(1.0 + dom.area / max(dom.perimeter * size, 1e-300))
+    depth = math.log2(1.0 + area / max(perimeter * size, 1e-300))
     graded = 16.0 * per_length * (1.0 + 0.1 * depth)
-    return graded if max_size is None else graded + 2.0 * dom.area / max_size**2
+    return graded if max_size is None else graded + 2.0 * area / max_size**2
 
 
 class StageTimer:

@@ -35,7 +35,7 @@ from .errors import InvalidOptionError
 from .geometry import segment_tree
 from .level import Memo, MeshJob, cut_level
 from .mesh import QuadMesh
-from .options import Settings, StageTimer, estimated_quads
+from .options import Settings, StageTimer, estimated_quads, quads_for
 from .sizing import item_depths
 from .zones import Zones, ZoneScope, angle_misses, mesh_by_zones
 
@@ -180,3 +180,22 @@ def estimate_elements(
     before any work."""
     dom = domain if isinstance(domain, ValidDomain) else domain.validated()
     return estimated_quads(dom, dom.extent / 40.0 if size is None else size, max_size=max_size)
+
+
+def quick_estimate(
+    domain: Domain, size: float | None = None, max_size: float | None = None
+) -> float:
+    """About the quads ``quad_mesh(domain, size, max_size=...)`` makes, without validating the
+    domain (for a front end that shows it while the user sets options): the estimate's formula
+    on the curves' length and the bounding box's area, so never below the estimate
+    ``max_elements`` is checked against, and cheap (no arrangement is built)."""
+    x0, y0, x1, y1 = domain.bounds
+    extent = max(x1 - x0, y1 - y0)
+    size = extent / 40.0 if size is None else size
+    length = sum(_curve_length(c) for c in domain.curves)
+    return quads_for(length, length, (x1 - x0) * (y1 - y0), size, max_size)
+
+
+def _curve_length(curve) -> float:
+    points = np.vstack([curve.points, curve.points[:1]]) if curve.closed else curve.points
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())

@@ -244,7 +244,13 @@ def test_three_objects_at_once(scene):
         ("open_curve", {}, r"BézierCurve: nothing to fill: spline 1 is open \(not cyclic\)\. Make"),
         ("open_edges", {}, "its edges form no closed loop"),
         ("non_planar", {}, "is not planar: its points are up to"),
-        ("circle", {"size": 1e-4, "max_elements": 10_000}, "max_elements=10,000"),
+        (
+            "circle",
+            {"size": 1e-4, "max_elements": 10_000},
+            r"about [\d,]+ quads, more than Max Elements \(10,000\)\. Set Element Size to at "
+            r"least \d[\d.]* ?[a-zµ]*m, or raise Max Elements",
+        ),
+        ("thin_ring", {"size": 0.2}, r"the outline near \(-?[\d.]+, -?[\d.]+, 2\) has curves"),
         ("empty_text", {}, "no characters"),
         ("circle", {"size": 0.2, "max_size": 0.1}, "Max Element Size must be at least"),
         ("circle", {"per_turn": 2}, "Edges per Turn must be 0"),
@@ -265,6 +271,12 @@ def test_errors_are_reported_and_nothing_changes(scene, make, kw, message):
         bpy.context.active_object.data.splines[0].bezier_points[0].co.z = 0.5
     elif make == "circle":
         bpy.ops.curve.primitive_bezier_circle_add()
+    elif make == "thin_ring":  # two splines 1e-5 apart: finer than any face the fill may make
+        bpy.ops.curve.primitive_bezier_circle_add(location=(0, 0, 2))
+        ring = bpy.context.active_object
+        bpy.ops.curve.primitive_bezier_circle_add(radius=1 - 1e-5, location=(0, 0, 2))
+        select_only(ring, bpy.context.active_object)
+        bpy.ops.object.join()
     elif make == "empty_text":
         bpy.ops.object.text_add()
         bpy.context.active_object.data.body = ""
@@ -384,3 +396,24 @@ def test_every_result_has_a_planar_uv_map(scene):
     local = co.reshape(-1, 3)[corners][:, :2]  # the plane's own xy (it lies in local z = 0)
     fit, *_ = np.linalg.lstsq(np.column_stack([local, np.ones(len(local))]), uv, rcond=None)
     assert np.allclose(np.column_stack([local, np.ones(len(local))]) @ fit, uv, atol=1e-5)
+
+
+def test_the_sidebar_estimates_the_selection_before_filling(scene):
+    """The sidebar's estimate for the current settings is at least what the fill makes (it is
+    generous, as the refusal estimate is) and within 20× of it; nothing selected, no line."""
+    ops = importlib.import_module(MODULE + ".operators")
+    settings = bpy.context.scene.quadmesh
+    settings.size = 0.1
+    bpy.ops.curve.primitive_bezier_circle_add(radius=1.0)
+    a = bpy.context.active_object
+    bpy.ops.object.text_add(location=(3, 0, 0))
+    text = bpy.context.active_object
+    select_only(a, text)
+    line = ops.selection_estimate(bpy.context, settings)
+    estimate = int(line.removeprefix("About ").removesuffix(" quads").replace(",", ""))
+    assert fill(size=0.1) == {"FINISHED"}
+    made = sum(len(ob.data.polygons) for ob in bpy.context.selected_objects)
+    assert made <= estimate <= 20 * made
+    select_only(a)
+    a.select_set(False)
+    assert ops.selection_estimate(bpy.context, settings) == ""

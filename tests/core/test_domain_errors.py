@@ -120,8 +120,12 @@ def test_bad_options():
 
 
 def test_max_elements_refuses_before_work():
-    with pytest.raises(core.TooManyElementsError, match=r"max_elements=1,000.*size of at least"):
+    with pytest.raises(
+        core.TooManyElementsError, match=r"max_elements=1,000.*size of at least"
+    ) as err:
         mesh([circle()], size=0.001, max_elements=1000)
+    assert err.value.estimate > 1000 == err.value.limit
+    assert f"{err.value.size_needed:.6g}" in str(err.value)
 
 
 def test_empty_domain():

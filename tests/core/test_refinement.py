@@ -109,11 +109,16 @@ def test_below_min_size_the_error_names_the_strip(nearly_touching):
     x, y = (float(v) for v in message.split("near (")[1].split(")")[0].split(","))
     assert np.hypot(x - 1.0, y) < 0.2, message  # the strip is at (1, 0)
     assert "min_size" in message
+    assert err.value.where == pytest.approx((x, y), abs=1e-5)  # for front ends to phrase
 
 
 def test_refinement_stops_at_max_elements(nearly_touching):
-    with pytest.raises(core.TooManyElementsError, match="max_elements"):
+    """The error carries the numbers a front end phrases (Blender's words): the estimate, the
+    limit, the place, and no size that would fit (the size is not what passed the limit)."""
+    with pytest.raises(core.TooManyElementsError, match="max_elements") as err:
         core.quad_mesh(nearly_touching, size=0.1, max_elements=2_000)
+    assert err.value.estimate > err.value.limit == 2_000
+    assert err.value.size_needed is None and np.hypot(*np.subtract(err.value.where, (1, 0))) < 0.2
 
 
 #: Away from a zone's borders its mesh is the paper's cut at each depth, which in a strip with

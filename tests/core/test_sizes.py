@@ -91,3 +91,23 @@ def test_a_size_below_min_size_is_a_clear_error():
     domain = core.Domain.from_dict({"curves": [{"points": CIRCLE.tolist(), "size": 0.001}]})
     with pytest.raises(core.QuadMeshError, match="below min_size"):
         core.quad_mesh(domain.validated(), size=0.1)
+
+
+def test_the_quick_estimate_bounds_the_checked_one():
+    """``quick_estimate`` (no validation: what Blender's sidebar shows) is never below the
+    estimate ``max_elements`` is checked against, and within 3× of it, on every sample and on
+    seeded random domains, graded and with ``max_size``."""
+    from .conftest import SHARP, SMOOTH, sample_path
+    from .identity import cases
+
+    fills = {"two_circles": "union", "countries": "union"}
+    domains = [(core.Domain.load(sample_path(n)), fills.get(n, "evenodd")) for n in SMOOTH + SHARP]
+    domains += [(c.make(), c.fill) for c in cases() if c.name.startswith("random/")][:30]
+    for domain, fill in domains:
+        if isinstance(domain, core.ValidDomain):
+            continue
+        valid = domain.validated(fill)
+        for size, max_size in ((valid.extent / 40, None), (valid.extent / 80, valid.extent / 20)):
+            quick = core.quick_estimate(domain, size, max_size)
+            checked = core.estimate_elements(valid, size, max_size)
+            assert checked * (1 - 1e-9) <= quick <= 3 * checked
