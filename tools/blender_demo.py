@@ -3,7 +3,9 @@
 Builds a scene with a text object, the flower sample as a poly curve and the home icon imported
 with Blender's SVG importer; installs the built extension zip into a temporary user folder; runs
 ``bpy.ops.object.quadmesh_fill`` on each; saves ``out/demo.blend``; draws the written meshes
-(read back from Blender) into ``out/demo.png``; prints each object's element count and angles.
+(read back from Blender) into ``out/demo.png``; renders them as a Blender user sees them (Cycles
+on the CPU, a wireframe over the faces, from above) into ``out/demo_render.png``; prints each
+object's element count and angles.
 """
 
 from __future__ import annotations
@@ -20,7 +22,11 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="quadmes
 
 import bpy  # noqa: E402  (after BLENDER_USER_RESOURCES, so nothing is written to ~)
 import numpy as np  # noqa: E402
-from build_extension import install_built  # noqa: E402  (a sibling script)
+
+try:  # run as a script (make demo): its folder is on the path
+    from build_extension import install_built  # noqa: E402
+except ImportError:  # imported by the Blender tests
+    from tools.build_extension import install_built  # noqa: E402
 
 
 def flower_curve():
@@ -62,11 +68,11 @@ def main() -> int:
     bpy.ops.import_curve.svg(filepath=str(ROOT / "samples" / "home_icon.svg"))
     icons = [ob for ob in bpy.data.objects if ob not in before and ob.type == "CURVE"]
     for ob in icons:
-        ob.scale = (60.0, 60.0, 60.0)
-        ob.location = (1.5, -1.2, 0.0)
+        ob.scale = (110.0, 110.0, 110.0)
+        ob.location = (1.2, -1.6, 0.0)
     bpy.context.view_layer.update()
 
-    made = []
+    made, element_sizes = [], []
     for inputs, size in (([text], 0.05), ([flower], 0.06), (icons, 0.08)):
         for ob in bpy.context.view_layer.objects:
             ob.select_set(False)
@@ -75,6 +81,7 @@ def main() -> int:
         bpy.context.view_layer.objects.active = inputs[0]
         bpy.ops.object.quadmesh_fill(size=size)
         made += [ob for ob in bpy.context.selected_objects]
+        element_sizes += [size] * len(bpy.context.selected_objects)
     OUT.mkdir(exist_ok=True)
     bpy.ops.wm.save_as_mainfile(filepath=str(OUT / "demo.blend"))
 
@@ -102,8 +109,69 @@ def main() -> int:
     ax.set_title("QuadMesh in headless Blender: text, poly curve, imported SVG")
     fig.tight_layout()
     fig.savefig(OUT / "demo.png", dpi=120)
-    print(f"saved {OUT / 'demo.blend'} and {OUT / 'demo.png'}")
+    render(made, element_sizes, OUT / "demo_render.png")
+    print(f"saved {OUT / 'demo.blend'}, {OUT / 'demo.png'} and {OUT / 'demo_render.png'}")
     return 0
+
+
+#: Face colours of the three results, and the wire's.
+COLOURS = ((0.18, 0.42, 0.75), (0.92, 0.52, 0.12), (0.25, 0.62, 0.30), (0.80, 0.25, 0.30))
+WIRE = (0.05, 0.05, 0.08)
+
+
+def _material(name: str, rgb) -> object:
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):  # always node-based from 5.0 (the flag is deprecated)
+        mat.use_nodes = True
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (*rgb, 1.0)
+    bsdf.inputs["Roughness"].default_value = 0.6
+    return mat
+
+
+def render(made, sizes, path: Path, samples: int = 16, resolution=(1024, 576)) -> None:
+    """The results from above, faces coloured and a thin wireframe on every edge (a Wireframe
+    modifier that keeps the faces, its wire in a second material), the inputs hidden; Cycles on
+    the CPU with few samples: a few seconds headless."""
+    scene = bpy.context.scene
+    for ob in scene.objects:
+        ob.hide_render = ob not in made
+    wire = _material("Wire", WIRE)
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for k, (ob, size) in enumerate(zip(made, sizes)):
+        ob.data.materials.clear()
+        ob.data.materials.append(_material(f"Face {k}", COLOURS[k % len(COLOURS)]))
+        ob.data.materials.append(wire)
+        ob.location.z += 0.002 * k  # the icon's two pieces overlap in one plane: no z-fight
+        mod = ob.modifiers.new("Wire", "WIREFRAME")
+        # The modifier works in the object's own units: the imported icon is scaled 110×.
+        scale = max(ob.matrix_world.to_scale())
+        mod.thickness, mod.use_replace, mod.material_offset = 0.05 * size / scale, False, 1
+        corners = np.array([ob.matrix_world @ v.co for v in ob.data.vertices])
+        lo, hi = np.minimum(lo, corners.min(axis=0)), np.maximum(hi, corners.max(axis=0))
+    centre, span = (lo + hi) / 2.0, hi - lo
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    aspect = resolution[0] / resolution[1]
+    cam.data.type, cam.data.ortho_scale = "ORTHO", 1.08 * max(span[0], span[1] * aspect)
+    cam.location = (centre[0], centre[1], 10.0)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy, sun.rotation_euler = 1.2, (0.3, 0.2, 0.0)
+    for ob in (cam, sun):
+        scene.collection.objects.link(ob)
+    scene.camera = cam
+    world = scene.world or bpy.data.worlds.new("World")
+    scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Color"].default_value = (0.9, 0.9, 0.9, 1.0)
+    scene.render.engine = "CYCLES"
+    scene.cycles.device, scene.cycles.samples = "CPU", samples
+    scene.cycles.use_denoising = False
+    scene.view_settings.view_transform = "Standard"  # the colours as given, not tone-mapped
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
 
 
 if __name__ == "__main__":

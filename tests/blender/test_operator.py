@@ -417,3 +417,23 @@ def test_the_sidebar_estimates_the_selection_before_filling(scene):
     select_only(a)
     a.select_set(False)
     assert ops.selection_estimate(bpy.context, settings) == ""
+
+
+def test_the_demo_render_shows_the_fill_with_its_wireframe(scene, tmp_path):
+    """``make demo``'s render (Cycles on the CPU, headless) on a filled circle: the image's
+    centre is the face colour, the background the world's, and the wireframe makes dark pixels
+    inside the disc."""
+    demo = importlib.import_module("tools.blender_demo")
+    bpy.ops.curve.primitive_bezier_circle_add(radius=1.0)
+    assert fill(size=0.25) == {"FINISHED"}
+    path = tmp_path / "render.png"
+    demo.render([bpy.context.active_object], [0.25], path, samples=2, resolution=(96, 54))
+    image = bpy.data.images.load(str(path))
+    px = np.array(image.pixels[:]).reshape(54, 96, 4)[..., :3]
+    centre, corner = px[20:34, 41:55].reshape(-1, 3), px[:4, :4].reshape(-1, 3)
+    assert demo.COLOURS[0][2] > demo.COLOURS[0][0] + 0.3  # the first result is blue
+    blue = np.median(centre[:, 2] - centre[:, 0])
+    assert blue > 0.15, f"the disc is not blue: {np.median(centre, axis=0)}"
+    assert corner.mean() > 0.8 and np.ptp(corner.mean(axis=0)) < 0.05  # the light grey world
+    brightness = centre.sum(axis=1)  # the wire is thinner than a pixel here: it darkens some
+    assert brightness.min() < 0.85 * brightness.max(), "no wireframe in the disc"
