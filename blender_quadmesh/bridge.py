@@ -99,8 +99,8 @@ def error_message(ob, outline: Outline, exc) -> str:
     if isinstance(exc, UnresolvedFeatureError) and exc.where is not None:
         return (
             f"{ob.name}: the outline near {_place(ob, outline, exc.where)} has curves closer "
-            "together, or bending tighter, than faces 64 times finer than the Element Size can "
-            "follow. Lower the Element Size, or simplify the outline there"
+            "together than any face can follow: they may touch. Join them or move them apart "
+            "there"
         )
     return f"{ob.name}: {exc}"
 

@@ -1,8 +1,9 @@
-"""``bpy.ops.object.quadmesh_fill``: read the selected outlines, mesh each, write the results.
+"""``object.quadmesh_fill`` and ``object.quadmesh_update``: read, mesh, write the results.
 
-The operator is a ``try`` around bridge → core → bridge: every outline is read and meshed before
-anything is written, so an error in any of them leaves the scene exactly as it was. A core error
-is reported here and nowhere else.
+The operators are a ``try`` around bridge → core → bridge: every outline is read and meshed
+before anything is written, so an error in any of them leaves the scene exactly as it was. A core
+error is reported here (in Blender's words, ``bridge.error_message``) and nowhere else. A source
+that has a result re-fills it in place; Update re-fills results with the options they store.
 
 Large fills (estimated at 100k quads or more, when run from the UI) mesh in a worker thread
 while a modal handler shows progress; Esc cancels through the core's progress callback, and
@@ -68,7 +69,7 @@ def read_job(ob, options, depsgraph, target) -> FillJob:
         raise FillError(f"{ob.name}: {exc}") from exc
     size = options.size / outline.scale if options.size > 0 else None
     max_size = options.max_size / outline.scale if options.max_size > 0 else None
-    return FillJob(ob, outline, domain, size, max_size, options, target)
+    return FillJob(ob, outline, domain, size, max_size, properties.options_of(options), target)
 
 
 def estimated(job: FillJob) -> float:

@@ -3,6 +3,7 @@ result object the source it was filled from and the options it was filled with (
 re-filled in place, by hand or live)."""
 
 import math
+from types import SimpleNamespace
 
 import bpy
 
@@ -139,6 +140,12 @@ class FillOptions:
 
 #: The names of the fill's options, in the sidebar's order.
 OPTION_NAMES = tuple(FillOptions.__annotations__)
+
+
+def options_of(source) -> SimpleNamespace:
+    """The fill options of ``source`` (an operator, the settings, a result) as plain values:
+    what a job carries, so the worker thread of a large fill reads no Blender data."""
+    return SimpleNamespace(**{name: getattr(source, name) for name in OPTION_NAMES})
 
 
 def copy_options(source, target) -> None:

@@ -174,10 +174,15 @@ def refined_bands(job: MeshJob, depth: np.ndarray, failure: Attempt) -> np.ndarr
             where=where,
         )
     if s / 2.0 < min_size * (1.0 - 1e-12):
+        cap = (
+            f"min_size {min_size:.6g}): {reason}. Lower size or min_size, or simplify the curve"
+            if job.settings.min_size_given
+            else f"the finest the coordinates allow): {reason}; pieces this close may touch. "
+            "Join or separate them"
+        )
         raise UnresolvedFeatureError(
             f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved even at cell "
-            f"size {s:.6g} (min_size {min_size:.6g}): {reason}. Lower size or min_size, or "
-            "simplify the curve there",
+            f"size {s:.6g} ({cap} there",
             where,
         )
     log.info(

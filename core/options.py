@@ -41,17 +41,22 @@ class Settings:
     max_size: float | None = None
     size_field: Callable[[np.ndarray], np.ndarray] | None = None
     size_from_curvature: int | None = None
+    min_size_given: bool = False  # else min_size is the coordinates' floor: the budget decides
 
     @classmethod
     def checked(cls, dom: ValidDomain, size: float | None, **options) -> Settings:
-        """The settings for meshing ``dom``: defaults filled in (``size`` extent / 40,
-        ``min_size`` size / 64), every value checked, the estimate within ``max_elements``."""
+        """The settings for meshing ``dom``: defaults filled in (``size`` extent / 40;
+        ``min_size`` the finest cell the coordinates allow, so that the element budget,
+        ``max_elements``, is what stops refinement), every value checked, the estimate within
+        ``max_elements``."""
         size = dom.extent / 40.0 if size is None else size
         _check_options(dom, size, options)
-        min_size = options["min_size"]
+        given = options["min_size"]
+        floor = min(dom.extent / tol.MAX_EXTENT_OVER_SIZE, size)
         settings = cls(
             size=float(size),
-            **{**options, "min_size": size / 64.0 if min_size is None else min_size},
+            **{**options, "min_size": floor if given is None else given},
+            min_size_given=given is not None,
         )
         estimate = estimated_quads(dom, size, max_size=settings.max_size)
         if settings.size_field is not None:

@@ -85,8 +85,10 @@ def quad_mesh(
         place (quality="paper") where that pays off, else the band of curves there;
         ``"bands"`` always refines whole bands.
     min_size : float, optional
-        Smallest cell size refinement may reach (default s / 64); it stops early at
-        ``max_elements``. ``stats["refinement"]`` says how it refined.
+        Smallest cell size refinement may reach, a cap of the user's. By default refinement
+        goes as deep as the curves need while the estimate stays within ``max_elements`` (the
+        element budget), and is refused beyond it with the place. ``stats["refinement"]``
+        says how it refined.
     max_size : float, optional
         No quadtree cell inside the domain wider than this (≥ ``size``), so no quad either:
         ``max_size = size`` makes every cell the boundary cell size (for a solver that needs
@@ -97,8 +99,9 @@ def quad_mesh(
         below ``size``, combined with ``max_size`` by the minimum (``sizing.py``).
     size_from_curvature : int, optional
         About this many boundary edges per full turn (2π) of a curve's bending: each curve
-        between junctions is cut at the size its tightest bend needs, within [``min_size``,
-        ``size``]; corners (turning by more than ``sharp_angle``) are not bends.
+        between junctions is cut at the size its tightest bend needs, within [``min_size``
+        (default s / 64), ``size``]; corners (turning by more than ``sharp_angle``) are not
+        bends.
     max_elements : int
         Refuse, before any work, a request estimated to exceed this many quads.
     progress : callable(stage, fraction), optional

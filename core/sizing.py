@@ -37,6 +37,9 @@ SAMPLES = 5
 #: at every angle): ``size_from_curvature`` turns elements per turn into cell sizes with it.
 EDGE_PER_CELL = 0.41
 
+#: Without a ``min_size``, curvature asks at most this many times finer than ``size``.
+CURVATURE_DEPTH = 64
+
 if TYPE_CHECKING:
     from .level import MeshJob
 
@@ -121,7 +124,9 @@ def item_depths(job: MeshJob, n_chains: int, point_xy: np.ndarray) -> np.ndarray
 def curvature_depths(job: MeshJob) -> np.ndarray:
     """``(n_chains,)``: the halvings of ``size`` each chain needs for about
     ``size_from_curvature`` boundary edges per full turn (2π) of its bending, at most down to
-    ``min_size`` (as Gmsh's ``Mesh.MeshSizeFromCurvature``).
+    ``min_size``, or ``size / CURVATURE_DEPTH`` where the user gave none (a polyline's vertex
+    turns by the same angle at every scale, so a polygon the sharp angle does not keep would ask
+    for ever finer cells; as Gmsh's ``Mesh.MeshSizeFromCurvature`` has ``MeshSizeMin``).
 
     A cell of width h carries about ``EDGE_PER_CELL`` · h of curve per edge, so where the curve
     turns by κ per unit length a turn of 2π gets 2π / (κ · EDGE_PER_CELL · h) edges: h must be
@@ -133,7 +138,8 @@ def curvature_depths(job: MeshJob) -> np.ndarray:
     """
     settings, curves = job.settings, job.curves
     n = settings.size_from_curvature
-    deepest = int(np.floor(np.log2(settings.size / settings.min_size) + 1e-9))
+    finest = settings.min_size if settings.min_size_given else settings.size / CURVATURE_DEPTH
+    deepest = int(np.floor(np.log2(settings.size / finest) + 1e-9))
     bend = curves.turn <= settings.sharp_angle  # not a corner, nor a chain end (inf)
     bounds = np.append(curves.first_vertex, len(curves.xy))  # vertices are in chain order
     depth = np.zeros(len(curves.first_vertex), np.int64)

@@ -250,7 +250,12 @@ def test_three_objects_at_once(scene):
             r"about [\d,]+ quads, more than Max Elements \(10,000\)\. Set Element Size to at "
             r"least \d[\d.]* ?[a-zµ]*m, or raise Max Elements",
         ),
-        ("thin_ring", {"size": 0.2}, r"the outline near \(-?[\d.]+, -?[\d.]+, 2\) has curves"),
+        (
+            "thin_ring",
+            {"size": 0.2},
+            r"more than Max Elements \(2,000,000\): the outline near \(-?[\d.]+, -?[\d.]+, 2\) "
+            "needs finer faces",
+        ),
         ("empty_text", {}, "no characters"),
         ("circle", {"size": 0.2, "max_size": 0.1}, "Max Element Size must be at least"),
         ("circle", {"per_turn": 2}, "Edges per Turn must be 0"),

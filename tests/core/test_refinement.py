@@ -112,6 +112,24 @@ def test_below_min_size_the_error_names_the_strip(nearly_touching):
     assert err.value.where == pytest.approx((x, y), abs=1e-5)  # for front ends to phrase
 
 
+@pytest.mark.parametrize("quality", ["paper", "tilt"])
+def test_the_element_budget_not_a_level_count_limits_refinement(quality):
+    """A hole 1/1000 of the size from its outline needs cells finer than size / 64 (the old
+    default cap): without a min_size it is meshed (valid, with cells that fine near the strip
+    only), the user's min_size = size / 64 refuses it with the place, and a budget it does not
+    fit in refuses it with the estimate."""
+    size, gap = 0.1, 0.1 / 1000
+    hole = _circle(0.5 - gap, 0.5)[::-1]
+    domain = core.Domain(curves=[_circle(0.0), hole]).validated()
+    mesh = core.quad_mesh(domain, size, quality=quality)
+    assert_valid_mesh(mesh, domain)
+    assert mesh.stats["size_finest"] < size / 64
+    with pytest.raises(core.UnresolvedFeatureError, match="min_size"):
+        core.quad_mesh(domain, size, quality=quality, min_size=size / 64)
+    with pytest.raises(core.TooManyElementsError, match="max_elements"):
+        core.quad_mesh(domain, size, quality=quality, max_elements=mesh.n_quads // 2)
+
+
 def test_refinement_stops_at_max_elements(nearly_touching):
     """The error carries the numbers a front end phrases (Blender's words): the estimate, the
     limit, the place, and no size that would fit (the size is not what passed the limit)."""

@@ -88,9 +88,13 @@ def test_a_bad_size_is_a_clear_error(size):
 
 
 def test_a_size_below_min_size_is_a_clear_error():
+    """A curve asking for less than the user's ``min_size`` is refused; without a ``min_size``
+    (no cap but the element budget) it gets its size."""
     domain = core.Domain.from_dict({"curves": [{"points": CIRCLE.tolist(), "size": 0.001}]})
     with pytest.raises(core.QuadMeshError, match="below min_size"):
-        core.quad_mesh(domain.validated(), size=0.1)
+        core.quad_mesh(domain.validated(), size=0.1, min_size=0.1 / 64)
+    mesh = core.quad_mesh(domain.validated(), size=0.1)
+    assert mesh.stats["size_finest"] <= 0.001
 
 
 def test_the_quick_estimate_bounds_the_checked_one():
