@@ -101,7 +101,6 @@ def _resample(loop, h):
 def child_gmsh(domain, mode, h, reps):
     import gmsh
 
-
     d = load_domain(domain)
     polys = list(getattr(d.region, "geoms", [d.region]))
     times, row = [], None
