@@ -17,8 +17,11 @@ $(STAMP): requirements.txt
 .PHONY: venv
 venv: $(STAMP) ## create .venv with the exact pinned versions
 
+# The core tests and the Blender matrix run side by side, one core each (these machines have
+# two): one after the other they took 16 min on a clean clone here, over the 15-min budget.
 .PHONY: test
-test: test-core test-blender ## run every test (core tests, then headless Blender tests)
+test: $(STAMP) ## run every test: the core tests and the headless Blender matrix, side by side
+	$(MAKE) --no-print-directory -j2 --output-sync=line test-core test-blender
 
 .PHONY: test-core
 test-core: $(STAMP) ## run the core tests only (no bpy)
