@@ -13,13 +13,12 @@ cannot be filled: nothing is saved) and 1 on an internal error, as the core's CL
 
 import argparse
 import math
-import sys
-import traceback
 from pathlib import Path
 
 import bpy
 
 from . import bridge
+from .core.cli import exit_code
 
 #: The command's name after ``blender --command``.
 NAME = "quadmesh"
@@ -56,17 +55,7 @@ def main(argv: list[str]) -> int:
         args = parser().parse_args(argv)
     except SystemExit as exc:  # --help, or argparse's usage error (code 2)
         return int(exc.code or 0)
-    try:
-        for line in fill(args):
-            print(line)
-    except BadInput as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except Exception as exc:  # noqa: BLE001 - a script must tell a bug from bad input
-        traceback.print_exc(file=sys.stderr)
-        print(f"internal error: {type(exc).__name__}: {exc} (please report it)", file=sys.stderr)
-        return 1
-    return 0
+    return exit_code(lambda: print("\n".join(fill(args))), (BadInput,))
 
 
 def fill(args) -> list[str]:

@@ -52,8 +52,9 @@ def on_depsgraph_update(scene, depsgraph) -> None:
         bpy.app.timers.register(refill_pending, first_interval=DEBOUNCE)
 
 
-def refill_pending() -> None:
-    """Re-fill every live result marked as changed (the timer's callback; tests call it)."""
+def refill_pending() -> float | None:
+    """Re-fill every live result marked as changed (the timer's callback: ``DEBOUNCE`` runs it
+    again after playback or a render, None ends it)."""
     if _busy():
         return DEBOUNCE  # try again after playback or the render
     depsgraph = bpy.context.evaluated_depsgraph_get()

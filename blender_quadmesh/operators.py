@@ -67,9 +67,16 @@ def read_job(ob, options, depsgraph, target) -> FillJob:
         raise FillError(bridge.open_outline_message(ob, exc.curves)) from exc
     except QuadMeshError as exc:
         raise FillError(f"{ob.name}: {exc}") from exc
+    size, max_size = outline_sizes(options, outline)
+    return FillJob(ob, outline, domain, size, max_size, properties.options_of(options), target)
+
+
+def outline_sizes(options, outline) -> tuple:
+    """``(size, max_size)`` of ``options`` (world lengths, 0 meaning the default) in the
+    outline's own units, None for the core's default."""
     size = options.size / outline.scale if options.size > 0 else None
     max_size = options.max_size / outline.scale if options.max_size > 0 else None
-    return FillJob(ob, outline, domain, size, max_size, properties.options_of(options), target)
+    return size, max_size
 
 
 def estimated(job: FillJob) -> float:
@@ -92,9 +99,7 @@ def selection_estimate(context, options) -> str:
         depsgraph = context.evaluated_depsgraph_get()
         for ob in inputs:
             outline = bridge.read_outline(ob, depsgraph)
-            size = options.size / outline.scale if options.size > 0 else None
-            max_size = options.max_size / outline.scale if options.max_size > 0 else None
-            total += quick_estimate(outline.domain, size, max_size)
+            total += quick_estimate(outline.domain, *outline_sizes(options, outline))
     except Exception:  # noqa: BLE001 - an outline the fill would refuse: it says why then
         return ""
     return f"About {total:,.0f} quads"

@@ -16,6 +16,7 @@ import json
 import sys
 import traceback
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 from .domain import Domain
@@ -120,12 +121,23 @@ def main(argv: list[str] | None = None) -> int:
     """Exit codes: 0 done, 2 bad input or options (the message says what to change), 1 an
     internal error (a bug: the message and the traceback go to stderr)."""
     args = _parser().parse_args(argv)
-    try:
+
+    def work() -> None:
         if args.command == "mesh":
             _mesh_command(args)
         else:
             _print_report(QuadMesh.from_json(args.mesh), sys.stdout, args.json)
-    except (QuadMeshError, OSError) as exc:
+
+    return exit_code(work, (QuadMeshError, OSError))
+
+
+def exit_code(work: Callable[[], None], bad_input: tuple) -> int:
+    """Run ``work`` for a script: 0 when it is done; 2, with ``error: ...`` on stderr, when it
+    raises one of ``bad_input`` (the message says what to change); 1, with the traceback, on
+    any other exception (a bug). The CLI and Blender's ``--command quadmesh`` both exit so."""
+    try:
+        work()
+    except bad_input as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except Exception as exc:  # noqa: BLE001 - a script must tell a bug from bad input

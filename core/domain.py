@@ -227,14 +227,7 @@ class ValidDomain:
     def perimeter(self) -> float:
         """Total length of the curves the mesh carries (boundaries and region borders)."""
         a = self.arrangement
-        return float(
-            sum(
-                _loop_length(c)
-                if closed
-                else float(np.linalg.norm(np.diff(c, axis=0), axis=1).sum())
-                for c, closed in zip(a.chains, a.closed)
-            )
-        )
+        return float(sum(polyline_length(c, closed) for c, closed in zip(a.chains, a.closed)))
 
     def region_locator(self):
         """``region_of(xy (k, 2)) -> (k,) int``: the region holding each point, −1 if none."""
@@ -315,8 +308,10 @@ def _coords(pts, what: str) -> np.ndarray:
     return arr
 
 
-def _loop_length(p: np.ndarray) -> float:
-    return float(np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1).sum())
+def polyline_length(p: np.ndarray, closed: bool = True) -> float:
+    """The length of the polyline through ``p (n, 2)``, with its closing segment if closed."""
+    steps = np.roll(p, -1, axis=0) - p if closed else np.diff(p, axis=0)
+    return float(np.linalg.norm(steps, axis=1).sum())
 
 
 def _signed_area(p: np.ndarray) -> float:
@@ -457,7 +452,7 @@ def _valid_loop(p: np.ndarray, i: int, merge: float, extent: float) -> np.ndarra
         raise InvalidDomainError(
             f"curve {i} has {len(p)} distinct point(s); a closed loop needs at least 3"
         )
-    if _loop_length(p) <= merge:
+    if polyline_length(p) <= merge:
         raise InvalidDomainError(f"curve {i} has zero length")
     centred = p - p.mean(axis=0)
     thinness = np.linalg.svd(centred, compute_uv=False)[-1] / np.sqrt(len(p))

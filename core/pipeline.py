@@ -30,7 +30,7 @@ from . import tolerances as tol
 from .assemble import Refined, finish
 from .bands import mesh_by_bands
 from .curves import Curves
-from .domain import Domain, ValidDomain
+from .domain import Domain, ValidDomain, polyline_length
 from .errors import InvalidOptionError
 from .geometry import segment_tree
 from .level import Memo, MeshJob, cut_level
@@ -195,10 +195,5 @@ def quick_estimate(
     x0, y0, x1, y1 = domain.bounds
     extent = max(x1 - x0, y1 - y0)
     size = extent / 40.0 if size is None else size
-    length = sum(_curve_length(c) for c in domain.curves)
+    length = sum(polyline_length(c.points, c.closed) for c in domain.curves)
     return quads_for(length, length, (x1 - x0) * (y1 - y0), size, max_size)
-
-
-def _curve_length(curve) -> float:
-    points = np.vstack([curve.points, curve.points[:1]]) if curve.closed else curve.points
-    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
