@@ -97,7 +97,7 @@ class BandScope:
         curves, bands = job.curves, self.bands
         chains = self.here[: bands.n_chains]
         points = np.reshape(job.dom.points, (-1, 2))[self.here[bands.n_chains :]]
-        kept = curves.kept(job.settings.sharp_angle, grid.size) & chains[curves.vchain]
+        kept = job.kept(grid.size) & chains[curves.vchain]
         tips = curves.xy[curves.tip & chains[curves.vchain]]
         cells = job.near_cells(grid, chains[curves.chain])
         return LevelPart(cells, kept, points, chains, tips, chains, None)

@@ -10,6 +10,8 @@ A chain is a piece of curve between junctions, or a whole loop; closed chains wr
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -136,57 +138,73 @@ class Curves:
         return (self.turn > sharp_angle) | self.on_point
 
     def kept(self, sharp_angle: float, s: float) -> np.ndarray:
-        """``(V,) bool``: the vertices kept as mesh vertices at cell size ``s``.
+        """``(V,) bool``: the vertices kept as mesh vertices at cell size ``s``: the corners of
+        the curves at that scale (docs/design.md section 5c).
 
-        Junctions always; a vertex turning by more than ``sharp_angle`` unless another sharp
-        vertex of its chain within ``KEPT_MERGE`` × s turns more (a corner sampled as two or
-        three kinks a thousandth of a cell apart is one corner at this scale), so the chords
-        pass the dropped ones within a fraction of the cell.
+        Junctions and input points always. Another vertex is a corner at cell size s when it
+        turns by more than ``sharp_angle`` both between its own segments and between the
+        chords to the curve's points ``KEPT_SCALE`` × s before and after it: a zigzag much
+        smaller than a cell (a scanned or hand-digitised shoreline) turns at every vertex but
+        not at the cell's scale, and is carried by chords. Of corners closer than
+        ``KEPT_MERGE`` × s along their chain only the one turning most at that scale is kept
+        (junctions and input points first), so kept vertices are at least that far apart and
+        the chords pass the dropped ones within a fraction of the cell.
         """
-        sharp = self.sharp(sharp_angle)
-        keep = sharp.copy()
-        idx = np.flatnonzero(sharp)  # sorted by chain, then along it
-        if len(idx) < 2:
-            return keep
-        # Arc length of every vertex along its chain, and each chain's total length (closed
-        # chains include the closing segment).
+        fixed = (self.junction >= 0) | self.on_point
+        arc, total = self._arc()
+        scale_turn = self._scale_turn(arc, total, tol.KEPT_SCALE * s)
+        corner = ((self.turn > sharp_angle) & (scale_turn > sharp_angle)) | fixed
+        idx = np.flatnonzero(corner)  # sorted by chain, then along it
+        loop = np.where(self.closed, total, np.inf)[self.vchain[idx]]
+        picked = _spread_maxima(
+            self.vchain[idx], arc[idx], loop, scale_turn[idx], fixed[idx], tol.KEPT_MERGE * s
+        )
+        keep = np.zeros(len(self.xy), bool)
+        keep[idx[picked]] = True
+        return keep
+
+    def _arc(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(V,)`` each vertex's arc length along its chain, and ``(n_chains,)`` each chain's
+        length (closed chains with their closing segment)."""
         step = np.zeros(len(self.xy))
         same = self.vchain[1:] == self.vchain[:-1]
         step[1:] = np.where(same, np.linalg.norm(np.diff(self.xy, axis=0), axis=1), 0.0)
         arc = np.cumsum(step)
-        first_v = self.first_vertex
-        arc -= arc[first_v[self.vchain]]
-        last_v = np.r_[first_v[1:], len(self.xy)] - 1
-        closing = np.linalg.norm(self.xy[last_v] - self.xy[first_v], axis=1)
-        total = arc[last_v] + np.where(self.closed, closing, np.inf)
-        ch = self.vchain[idx]
-        nxt = np.r_[idx[1:], -1]
-        last_in_chain = np.r_[ch[1:] != ch[:-1], True]
-        first_in_chain = np.r_[True, ch[1:] != ch[:-1]]
-        wrap_to = idx[first_in_chain][np.cumsum(first_in_chain) - 1]
-        gap = np.where(
-            last_in_chain,
-            arc[wrap_to] + total[ch] - arc[idx],
-            arc[np.maximum(nxt, 0)] - arc[idx],
-        )
-        new_run = gap >= tol.KEPT_MERGE * s  # the gap after each sharp vertex
-        # Run number within the chain: how many run breaks come before each sharp vertex.
-        before = np.r_[0, np.cumsum(new_run)[:-1]]
-        run = before - before[first_in_chain][np.cumsum(first_in_chain) - 1]
-        # On a closed chain whose last gap is short, the last run continues into the first.
-        chain_last = np.flatnonzero(last_in_chain)
-        wraps = ~new_run[chain_last] & self.closed[ch[chain_last]]
-        last_run = np.full(len(self.closed), -1)
-        last_run[ch[chain_last[wraps]]] = run[chain_last[wraps]]
-        run = np.where(run == last_run[ch], 0, run)
-        order = np.lexsort((-self.turn[idx], run, ch))
-        head = np.ones(len(order), bool)
-        head[1:] = (run[order][1:] != run[order][:-1]) | (ch[order][1:] != ch[order][:-1])
-        drop = np.ones(len(idx), bool)
-        drop[order[head]] = False
-        drop &= (self.junction[idx] < 0) & ~self.on_point[idx]  # junctions stay
-        keep[idx[drop]] = False
-        return keep
+        arc -= arc[self.first_vertex[self.vchain]]
+        last = np.r_[self.first_vertex[1:], len(self.xy)] - 1
+        closing = np.linalg.norm(self.xy[last] - self.xy[self.first_vertex], axis=1)
+        return arc, arc[last] + np.where(self.closed, closing, 0.0)
+
+    def _scale_turn(self, arc: np.ndarray, total: np.ndarray, h: float) -> np.ndarray:
+        """``(V,)`` degrees: the turn at each vertex between the chords from the curve's point
+        ``h`` before it and to the point ``h`` after it (an open chain's points stop at its
+        ends)."""
+        before = self._at_arc(arc - h, arc, total)
+        after = self._at_arc(arc + h, arc, total)
+        din, dout = self.xy - before, after - self.xy
+        turn = np.arctan2(cross2(din, dout), np.einsum("ij,ij->i", din, dout))
+        return np.degrees(np.abs(turn))
+
+    def _at_arc(self, t: np.ndarray, arc: np.ndarray, total: np.ndarray) -> np.ndarray:
+        """``(V, 2)``: the point at arc length ``t (V,)`` along each vertex's own chain
+        (wrapping on closed chains, clamped to the ends of open ones)."""
+        ch = self.vchain
+        length = total[ch]
+        t = np.where(self.closed[ch], np.mod(t, np.where(length > 0, length, 1.0)), t)
+        t = np.clip(t, 0.0, length)
+        # One increasing arc over all chains (chain i shifted by i × span), with each closed
+        # chain's first vertex repeated at its end.
+        span = 2.0 * float(total.max(initial=0.0)) + 1.0
+        loops = np.flatnonzero(self.closed)
+        key = np.concatenate([arc + ch * span, loops * span + total[loops]])
+        xy = np.concatenate([self.xy, self.xy[self.first_vertex[loops]]])
+        order = np.argsort(key, kind="stable")
+        key, xy = key[order], xy[order]
+        q = t + ch * span
+        j = np.clip(np.searchsorted(key, q, side="right") - 1, 0, len(key) - 2)
+        step = key[j + 1] - key[j]
+        w = np.clip((q - key[j]) / np.where(step > 0, step, 1.0), 0.0, 1.0)
+        return xy[j] + w[:, None] * (xy[j + 1] - xy[j])
 
     def guides(self, kept: np.ndarray, s: float, delta: float) -> Guides:
         """Horizontal and vertical segments of half-length s through every kept vertex, and the
@@ -234,3 +252,37 @@ def point_guides(points: np.ndarray, s: float) -> Guides:
         np.concatenate([points + ex, points + ey]),
         np.full(2 * len(points), tol.STAR_CLEARANCE * s),
     )
+
+
+def _spread_maxima(
+    chain: np.ndarray,
+    arc: np.ndarray,
+    length: np.ndarray,
+    score: np.ndarray,
+    always: np.ndarray,
+    gap: float,
+) -> np.ndarray:
+    """``(k,) bool``: the candidates at ``arc`` along their ``chain`` that are kept: every one
+    ``always`` marks, then the others greedily by ``score`` (ties: the earlier one) wherever
+    no kept one of their chain is closer than ``gap`` along it (``length (k,)``: the chain's
+    length when it is closed, so distances go either way round; inf when open).
+
+    A loop over the candidates (the sharp vertices only, a few thousand on a real coastline:
+    greedy picking is sequential), each placed by bisection among its chain's kept ones."""
+    picked = always.copy()
+    taken: dict[int, list[float]] = {}
+    for i in np.flatnonzero(always):
+        bisect.insort(taken.setdefault(int(chain[i]), []), float(arc[i]))
+    for i in np.lexsort((np.arange(len(chain)), -score)):
+        if always[i]:
+            continue
+        here = taken.setdefault(int(chain[i]), [])
+        a, loop = float(arc[i]), float(length[i])
+        at = bisect.bisect_left(here, a)
+        near = [here[j] for j in (at - 1, at) if 0 <= j < len(here)]
+        if here and math.isfinite(loop):
+            near += [here[0] + loop, here[-1] - loop]
+        if all(abs(a - b) >= gap for b in near):
+            bisect.insort(here, a)
+            picked[i] = True
+    return picked

@@ -84,6 +84,12 @@ class MeshJob:
     timer: StageTimer
     memo: Memo
 
+    def kept(self, s: float) -> np.ndarray:
+        """``(V,) bool``: the vertices kept at cell size ``s`` (``Curves.kept``, remembered:
+        every round and every widening asks again)."""
+        angle = self.settings.sharp_angle
+        return self.memo.get(("kept", s), lambda: self.curves.kept(angle, s))
+
     def near_cells(self, grid: Grid, on_seg: np.ndarray) -> np.ndarray:
         """``(k, 2)`` cells of ``grid`` within δ of the segments ``on_seg (m,) bool``
         (remembered when they are all of them)."""

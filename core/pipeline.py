@@ -114,7 +114,7 @@ def quad_mesh(
     options.update(quality=quality, refinement=refinement, min_size=min_size, max_size=max_size)
     options.update(size_field=size_field, size_from_curvature=size_from_curvature)
     settings = Settings.checked(dom, size, max_elements=max_elements, **options)
-    job = _job(dom, settings, StageTimer(progress))
+    job = mesh_job(dom, settings, StageTimer(progress))
     result, refinement_stats = _mesh(job)
     stats = dict(result.stats)
     stats["t_validate"] = t_validate
@@ -133,7 +133,7 @@ def quad_mesh(
     )
 
 
-def _job(dom: ValidDomain, settings: Settings, timer: StageTimer) -> MeshJob:
+def mesh_job(dom: ValidDomain, settings: Settings, timer: StageTimer) -> MeshJob:
     """What every depth's cut needs, built once: the curves, their segment tree, the region
     locator and the lattice of the requested size."""
     curves = Curves.of(dom)

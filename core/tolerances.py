@@ -105,9 +105,15 @@ CHORD_GAP_APEX_ZONE = 4.0
 #: every polygon stays convex and the quads at the vertex stay below ~this angle.
 MAX_KEPT_WEDGE = 150.0
 
-#: Sharp vertices closer than this (× s) along their chain are one corner at cell size s; only
-#: the one turning most is kept (``curves.Curves.kept``).
-KEPT_MERGE = 0.25
+#: Corners closer than this (× s) along their chain are one corner at cell size s: only the one
+#: turning most at that scale is kept (``curves.Curves.kept``, docs/design.md section 5c).
+KEPT_MERGE = 0.5
+
+#: A vertex is a corner at cell size s when it also turns by more than the sharp angle between
+#: the chords to the curve's points this far (× s) before and after it: on an arc of radius R
+#: that turn is KEPT_SCALE·s/R radians, so arcs of R ≥ 2 s (the angle guarantee's
+#: precondition) stay below 15° and only bends tighter than about a cell turn like a corner.
+KEPT_SCALE = 0.5
 
 #: A chord's midpoint moves towards the curve by at most this fraction of its distance to the
 #: centre of the meshed polygon beside it; more would flatten that polygon's quads towards 180°

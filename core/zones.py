@@ -262,7 +262,7 @@ class ZoneScope:
         on_seg[near] = True
         cells = job.near_cells(grid, on_seg)
         cells = cells[zone.allowed(cells)]
-        kept = curves.kept(job.settings.sharp_angle, s)
+        kept = job.kept(s).copy()
         kept[kept] = zone.allowed(grid.cell_of(curves.xy[kept]))
         points = np.reshape(job.dom.points, (-1, 2))
         points = points[zone.allowed(grid.cell_of(points))] if len(points) else points
@@ -469,7 +469,7 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64)
                 grown = grown.refine(e - 1, fine.cell_of(xy[crowded]) >> 1)
         for e in range(grown.depths):
             grid = base.halved(e)
-            kept = job.curves.xy[job.curves.kept(job.settings.sharp_angle, grid.size)]
+            kept = job.curves.xy[job.kept(grid.size)]
             block = grid.cell_of(np.concatenate([kept, points]))
             block = block[grown.active(e, block)]
             split = straddles_border(partial(grown.active, e), block)

@@ -162,12 +162,49 @@ def maps() -> None:
             )
 
 
+def corners() -> None:
+    """The real maps' corners at the cell's scale (docs/design.md section 5c): vertices turning
+    by more than 30°, those kept at extent / 160, how many per cell of shoreline, and what the
+    first cut at that size (depth 0, no refinement) reports."""
+    from core.curves import Curves
+    from core.level import cut_level
+    from core.options import Settings, StageTimer
+    from core.pipeline import mesh_job
+    from core.zones import Zones, ZoneScope
+
+    defaults = dict(repel="grid", delta=0.25, grading=1, sharp_angle=30.0, quality="paper")
+    defaults.update(refinement="auto", min_size=None, max_size=None, size_field=None)
+    defaults.update(size_from_curvature=None, max_elements=5_000_000)
+
+    print(
+        "\n| map (extent / 160) | vertices turning > 30° | kept | kept per cell of shoreline "
+        "| first cut's conflicts |"
+    )
+    print("|---|---:|---:|---:|---|")
+    for path in sorted((ROOT / "tests" / "data" / "maps").glob("*.json")):
+        domain = core.Domain.load(path).validated()
+        size = domain.extent / 160
+        curves = Curves.of(domain)
+        kept = int(curves.kept(30.0, size).sum())
+        job = mesh_job(domain, Settings.checked(domain, size, **defaults), StageTimer(None))
+        first = cut_level(job, 0, ZoneScope(Zones(), None))
+        found = ", ".join(f"{len(c.where)} {c.reason.name.lower()}" for c in first.conflicts)
+        print(
+            f"| {path.stem} | {int(curves.sharp(30.0).sum()):,} | {kept:,} | "
+            f"{kept / (curves.length / size):.2f} | {found or 'none'} |"
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--random", type=int, default=40, help="random holes to mesh")
     parser.add_argument("--maps", action="store_true", help="only the lake and the real maps")
+    parser.add_argument("--corners", action="store_true", help="only the maps' corner census")
     args = parser.parse_args()
     logging.disable(logging.WARNING)
+    if args.corners:
+        corners()
+        return
     if not args.maps:
         strips()
         dumbbells()

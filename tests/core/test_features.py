@@ -9,9 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 import core
 from core import Curve, Domain
+from core import tolerances as tol
+from core.curves import Curves
 from core.domain import circle
 from core.quality import corner_angles
 
@@ -175,3 +179,86 @@ def test_thin_lobe_at_a_self_crossing():
     box = square(1.5, (-0.25, -0.25))
     stub = Curve(np.array([[0.0, 0.0], [0.0, 0.125]]), closed=False)
     meshed([box, outline, stub], 0.1)
+
+
+def _sawtooth_square(side: float, period: float, amplitude: float) -> np.ndarray:
+    """A square of ``side`` whose edges carry a sawtooth of ``period`` and ``amplitude``
+    (outwards), counter-clockwise: the vertices turn by 2·atan(2·amplitude / period)."""
+    teeth = int(round(side / period))
+    t = np.arange(2 * teeth) / (2 * teeth)
+    bump = np.where(np.arange(2 * teeth) % 2 == 1, amplitude, 0.0)
+    edges = []
+    for (ax, ay), (dx, dy) in (
+        ((0, 0), (1, 0)),
+        ((1, 0), (0, 1)),
+        ((1, 1), (-1, 0)),
+        ((0, 1), (0, -1)),
+    ):
+        nx, ny = dy, -dx  # outward normal of a counter-clockwise edge
+        edges.append(
+            np.column_stack([ax + dx * t + nx * bump / side, ay + dy * t + ny * bump / side]) * side
+        )
+    return np.concatenate(edges)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    period=st.floats(0.004, 0.02),
+    ratio=st.floats(0.35, 0.6),
+    cells=st.floats(8.0, 20.0),
+)
+def test_a_zigzag_finer_than_a_cell_is_no_corner(period, ratio, cells):
+    """Corners are measured at the cell's scale (docs/design.md section 5c): a square whose
+    edges zigzag with teeth much smaller than the cell keeps one vertex at each of its four
+    corners (a few where its teeth make the corner two kinks further apart than KEPT_MERGE)
+    and none along its edges, though nearly every vertex turns by more than 30°; at a cell
+    size below the teeth's period the teeth are corners again."""
+    loop = _sawtooth_square(1.0, period, ratio * period)
+    curves = Curves.of(Domain(curves=[Curve(loop)]).validated())
+    assert (curves.turn > 30.0).mean() > 0.95
+    s = cells * period
+    kept = curves.xy[curves.kept(30.0, s)]
+    corners = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    dist = np.linalg.norm(kept[:, None, :] - corners[None], axis=2)
+    assert (dist.min(axis=1) < s).all(), "a vertex along an edge is kept"
+    assert len(set(dist.argmin(axis=1))) == 4, "a corner is lost"
+    assert len(kept) <= 4 * (1 + 2 * tol.KEPT_SCALE / tol.KEPT_MERGE)
+    fine = curves.kept(30.0, period / 2.0)
+    assert fine.sum() > 0.5 * len(loop) * 0.25  # most tooth tips are corners at that size
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n=st.integers(4, 9),
+)
+def test_a_clean_polygon_keeps_every_corner(seed, n):
+    """A star-shaped polygon (convex or not) keeps every corner that turns by more than 35°
+    at a cell size of half its shortest edge."""
+    rng = np.random.default_rng(seed)
+    angles = np.sort(rng.uniform(0.0, 2 * np.pi, n))
+    assume(np.diff(angles, append=angles[0] + 2 * np.pi).max() < 0.9 * np.pi)  # star-shaped
+    radius = rng.uniform(0.6, 1.0, n)
+    pts = np.column_stack([radius * np.cos(angles), radius * np.sin(angles)])
+    curves = Curves.of(Domain(curves=[Curve(pts)]).validated())
+    edge = np.linalg.norm(np.roll(pts, -1, axis=0) - pts, axis=1).min()
+    turning = curves.turn > 35.0
+    assume(turning.any() and edge > 0.05)
+    s = edge / 2.0
+    kept = curves.kept(30.0, s)
+    assert kept[turning].all()
+
+
+@pytest.mark.parametrize("quality", ["paper", "tilt"])
+@pytest.mark.parametrize("period, ratio", [(0.01, 0.4), (0.0125, 0.55), (0.008, 0.35)])
+def test_a_zigzag_outline_meshes_at_the_size_asked(period, ratio, quality):
+    """Detail smaller than a cell is carried by chords (issue 16 item 2): the zigzag square
+    meshes unrefined at 8–12 teeth per cell, every boundary vertex on the zigzag, half of the
+    boundary on edges of half the size asked."""
+    from core.quality import boundary_size
+
+    loop = _sawtooth_square(1.0, period, ratio * period)
+    s = 10 * period
+    d, m = meshed([Curve(loop)], s, quality=quality)
+    assert m.stats["refinements"] == 0
+    assert 0.35 <= boundary_size(m) / s <= 0.65
