@@ -26,7 +26,6 @@ import numpy as np
 from . import quadtree
 from . import tolerances as tol
 from .conflicts import Attempt, Conflict, Reason
-from .geometry import corner_angles
 from .keys import NONGRID, KeyTable, pack, unpack
 from .mesh import TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, Leaves
@@ -97,7 +96,7 @@ def finish(job: MeshJob, levels: list[LevelCut], zones: Zones | None = None) -> 
         leaves, grid.levels, nodes.d_leaves, region_of_lattice
     )
     job.timer.lap("templates", 0.9)
-    assembled = _assemble(grid, nodes, t_quads, job.settings.quality == "tilt")
+    assembled = _assemble(grid, nodes, t_quads)
     if not assembled.ok:
         return assembled
     vertices, quads = assembled.value
@@ -180,11 +179,15 @@ def _depth_quads(lc: LevelCut, finest: int, offset, tilt: bool, zones) -> tuple[
     extra = polys.node_keys[polys.node_keys >= NONGRID]
     key_base = int(extra.max() - NONGRID) + 1 if len(extra) else 0
     centres = lc.centres
-    if centres is None and zones is not None and len(lc.zone.transition_sides):
-        # The quads at a border side's middle are templated (transitions.py): their polygon's
-        # centre is placed for their angles, as the tilt variant places all.
-        at_border = np.isin(polys.mid, lc.zone.transition_sides)
-        only = np.bincount(polys.face[at_border], minlength=polys.n_faces) > 0
+    if centres is None:
+        # The paper's centre is the vertex average, except where it would flatten quads: in a
+        # polygon whose chord midpoint moved far onto the curve (``Polygons.face_bent``), and
+        # in one whose quads at a border side's middle are templated (transitions.py). There it
+        # is placed for their angles, as the tilt variant places all.
+        only = polys.face_bent.copy()
+        if zones is not None and len(lc.zone.transition_sides):
+            at_border = np.isin(polys.mid, lc.zone.transition_sides)
+            only |= np.bincount(polys.face[at_border], minlength=polys.n_faces) > 0
         centres = polygon_centres(polys, True, only) if only.any() else None
     sub_quads, sub_face, centre_keys, centre_xy = subdivide(
         polys, key_base, optimise=tilt, centre=centres
@@ -195,8 +198,6 @@ def _depth_quads(lc: LevelCut, finest: int, offset, tilt: bool, zones) -> tuple[
     part = DepthQuads(
         node_keys=on_finest(polys.node_keys),
         node_xy=polys.node_xy,
-        chord_mid_keys=on_finest(polys.chord_mid_keys),
-        chord_mid_plain=polys.chord_mid_plain,
         quads=on_finest(sub_quads),
         centre_keys=on_finest(centre_keys),
         centre_xy=centre_xy,
@@ -208,12 +209,11 @@ def _depth_quads(lc: LevelCut, finest: int, offset, tilt: bool, zones) -> tuple[
     return part, key_base + polys.n_faces
 
 
-def _assemble(grid: Grid, nodes: DepthQuads, t_quads, straighten: bool) -> Attempt:
+def _assemble(grid: Grid, nodes: DepthQuads, t_quads) -> Attempt:
     """Number the nodes, place them, and check every quad is strictly convex and CCW:
     ``(vertices (V, 2), quads (F, 4))``, subdivided quads first, then the template quads.
-
-    With ``straighten`` (quality="tilt"), a chord midpoint moved onto the curve goes back to
-    the chord's middle wherever that gives its quads a better worst angle."""
+    A quad folded by a chord midpoint on a strongly curved piece of curve is a conflict there
+    (the cells refine; the midpoint never leaves its curve)."""
     all_q = np.concatenate([nodes.quads, t_quads])
     keys, inv = np.unique(all_q.ravel(), return_inverse=True)
     quads = inv.reshape(-1, 4).astype(np.int64)
@@ -230,55 +230,9 @@ def _assemble(grid: Grid, nodes: DepthQuads, t_quads, straighten: bool) -> Attem
         xy[hit] = known.values[pos[hit]]
         assert not (~hit & ~lattice).any(), "a node has no position"
     bad = _non_convex(xy[quads])
-    vid, plain = _chord_midpoints(keys, nodes)
-    if bad.any() and len(vid):
-        # A chord midpoint moved onto a strongly curved piece of curve can fold a thin polygon's
-        # quads: fall back to the straight midpoint there.
-        fold = np.isin(vid, quads[bad])
-        xy[vid[fold]] = plain[fold]
-        bad = _non_convex(xy[quads])
     if bad.any():
         return Attempt.failed(Conflict(Reason.NOT_CONVEX, xy[quads][bad].mean(axis=1)))
-    if straighten and len(vid):
-        _straighten_midpoints(xy, quads, vid, plain)
     return Attempt.made((xy, quads))
-
-
-def _chord_midpoints(keys: np.ndarray, nodes: DepthQuads) -> tuple[np.ndarray, np.ndarray]:
-    """The mesh vertices (indices into the sorted node ``keys``) that are chord midpoints, and
-    their straight positions (the chord's middle)."""
-    order = np.argsort(nodes.chord_mid_keys)
-    ck, plain = nodes.chord_mid_keys[order], nodes.chord_mid_plain[order]
-    idx = np.searchsorted(keys, ck)
-    present = (idx < len(keys)) & (keys[np.minimum(idx, len(keys) - 1)] == ck)
-    return idx[present], plain[present]
-
-
-def _straighten_midpoints(xy, quads, vid, plain):
-    """Put back on its chord every curved chord midpoint whose quads are better for it.
-
-    Where the curve bends sharply within a cell (next to a reflex corner) the midpoint on the
-    curve can flatten the quads beside it; on the chord the polygon is convex and its quads keep
-    their subdivision angles. Each midpoint is decided by the worst
-    ``min(θ, 180° − θ)`` of the quads that use it (in place on ``xy``; ``vid``, ``plain`` from
-    ``_chord_midpoints``)."""
-    uses = np.isin(quads, vid)
-    fq = np.flatnonzero(uses.any(axis=1))
-    sub = quads[fq]
-
-    def worst_per_midpoint(pos):
-        ang = corner_angles(pos[sub])
-        w = np.minimum(ang, 180.0 - ang).min(axis=1)
-        out = np.full(len(pos), 90.0)
-        np.minimum.at(out, sub[uses[fq]], np.repeat(w, uses[fq].sum(axis=1)))
-        return out[vid]
-
-    curved = worst_per_midpoint(xy)
-    trial = xy.copy()
-    trial[vid] = plain
-    straight = worst_per_midpoint(trial)
-    better = (straight > curved + 1e-9) & (curved < 45.0)
-    xy[vid[better]] = plain[better]
 
 
 def _non_convex(c: np.ndarray) -> np.ndarray:

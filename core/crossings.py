@@ -187,7 +187,7 @@ def preview_crossings(
     """The crossing table ``cut`` would hand on (``Polygons.crossings``) from step 1 alone,
     without building polygons: nodes are the crossings and kept vertices in curve order;
     ``toward`` has four directions per crossing, to the middle of each chord and to the curve
-    point nearest it (the cut's midpoint lies between them, ``MAX_MIDPOINT_SHIFT``). Crossings
+    point nearest it (where the cut puts the midpoint; the middle is bounded too). Crossings
     next to another on the same side (an excursion the cut drops, or refines) are left out.
     None when a curve of another band is crossed (the cut fails there).
 

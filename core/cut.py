@@ -54,8 +54,9 @@ class Polygons:
     ``face[h]``; ``nxt[h]`` is the next half-edge of the same polygon; ``mid[h]`` is the key of
     the node that subdivides its edge (shared by the twin in the neighbouring polygon).
     ``node_keys``/``node_xy`` give positions of every key used (``(n,)``, ``(n, 2)``); a chord's
-    midpoint is placed on the curve, and ``chord_mid_keys``/``chord_mid_plain`` give the straight
-    midpoints to fall back on where the curved one would make a quad non-convex.
+    midpoint is placed on the curve (``chord_mid_keys`` are those midpoints), and
+    ``face_bent (n_faces,)`` marks the polygons beside a chord whose midpoint moved far for
+    them (``BENT_MIDPOINT``): their centres are searched (``assemble``).
     ``face_cut (n_faces,)`` tells which polygons touch a chord (cut) rather than being a whole
     deformed cell; ``face_region (n_faces,)`` is each polygon's region. ``d_cells`` are the
     packed keys of the cells meshed by subdivision (D); ``conflicts`` lists where the cut is
@@ -75,7 +76,7 @@ class Polygons:
     node_keys: np.ndarray
     node_xy: np.ndarray
     chord_mid_keys: np.ndarray
-    chord_mid_plain: np.ndarray
+    face_bent: np.ndarray
     d_cells: np.ndarray
     conflicts: list[Conflict]
     retry_segments: np.ndarray
@@ -98,7 +99,7 @@ class Polygons:
             z,
             np.zeros((0, 2)),
             z,
-            np.zeros((0, 2)),
+            np.zeros(0, bool),
             z,
             conflicts,
             retry,
@@ -258,7 +259,7 @@ def _polygons(pre, walked, key, chords: Chords, split: Spokes, pts, curves, regi
         return Polygons.unresolved(list(faces.conflicts))
     faces = faces.value
     mid_keys = np.concatenate([sides.mid, chord_mid, faces.diagonal_mid])
-    mid_xy, plain = _midpoints(faces, sides, chords, walked, pre, curves)
+    mid_xy, bent = _midpoints(faces, sides, chords, walked, pre, curves)
     kept = np.flatnonzero(faces.keep)
     new_index = np.full(len(faces.face), -1, np.int64)
     new_index[kept] = np.arange(len(kept))
@@ -277,7 +278,7 @@ def _polygons(pre, walked, key, chords: Chords, split: Spokes, pts, curves, regi
         node_keys=np.concatenate([uk, mid_keys]),
         node_xy=np.concatenate([uxy, mid_xy]),
         chord_mid_keys=chord_mid,
-        chord_mid_plain=plain,
+        face_bent=np.isin(fids, bent),
         d_cells=d_cells,
         conflicts=[],
         retry_segments=np.zeros((0, 2, 2)),
@@ -354,7 +355,7 @@ def _side_edges(pre: SideCrossings, d_cells, walked: NodeWalk, key, split: Spoke
 def _midpoints(faces: Faces, sides: _SideEdges, chords: Chords, walked, pre, curves):
     """The position of every edge's midpoint node (sides, chords, diagonals, in that order):
     sides and diagonals at the edge middle (a transition side's middle exactly), chords on the
-    curve; and the chords' straight middles."""
+    curve; and the (uncompacted) faces beside a chord whose midpoint moved far for them."""
     n_side, n_ch = len(sides.tail), len(chords)
     n_diag = len(faces.diagonals.tail)
     e_first = np.concatenate(
@@ -368,18 +369,21 @@ def _midpoints(faces: Faces, sides: _SideEdges, chords: Chords, walked, pre, cur
     at = sides.at_middle
     if at.any():
         mid_xy[np.flatnonzero(at)] = (pre.a_xy[sides.side[at]] + pre.b_xy[sides.side[at]]) / 2
-    plain = mid_xy[n_side : n_side + n_ch].copy()
+    bent = np.zeros(0, np.int64)
     if n_ch:
-        mid_xy[n_side : n_side + n_ch] = _chord_midpoints(
+        plain = mid_xy[n_side : n_side + n_ch]
+        mid_xy[n_side : n_side + n_ch], bent = _chord_midpoints(
             faces, n_side, plain, chords, walked, curves
         )
-    return mid_xy, plain
+    return mid_xy, bent
 
 
 def _chord_midpoints(faces: Faces, n_side: int, plain, chords: Chords, walked, curves: Curves):
-    """Each chord's midpoint moved from its middle ``plain`` onto the curve, but by at most
-    ``MAX_MIDPOINT_SHIFT`` of its distance to the centre of a meshed polygon beside it: more
-    would flatten that polygon's quads (``n_side``: how many side edges come first)."""
+    """Each chord's midpoint on the curve (the curve's point nearest the chord's middle
+    ``plain``: every boundary vertex lies on its curve), and the faces beside a chord whose
+    midpoint moved more than ``BENT_MIDPOINT`` of its distance to the face's centre: at the
+    vertex average such a face's quads flatten towards 180°, so its centre is searched
+    (``n_side``: how many side edges come first)."""
     nodes = walked.nodes
     on_curve = chord_midpoints_on_curve(
         nodes.param, nodes.chain, chords.a, chords.b, chords.pa, chords.pb, curves
@@ -388,12 +392,10 @@ def _chord_midpoints(faces: Faces, n_side: int, plain, chords: Chords, walked, c
     kept = np.flatnonzero(faces.keep)
     h_chord = kept[(faces.kind[kept] == CHORD_FORWARD) | (faces.kind[kept] == CHORD_BACKWARD)]
     chord_of = np.where(faces.kind[h_chord] == CHORD_FORWARD, h_chord, h_chord - n_ch) - 2 * n_side
-    reach = np.linalg.norm(faces.centre[faces.face[h_chord]] - plain[chord_of], axis=1)
-    limit = np.full(n_ch, np.inf)
-    np.minimum.at(limit, chord_of, tol.MAX_MIDPOINT_SHIFT * reach)
-    shift = np.linalg.norm(on_curve - plain, axis=1)
-    frac = np.where(shift > limit, limit / np.where(shift > 0, shift, 1.0), 1.0)
-    return plain + frac[:, None] * (on_curve - plain)
+    face = faces.face[h_chord]
+    reach = np.linalg.norm(faces.centre[face] - plain[chord_of], axis=1)
+    shift = np.linalg.norm(on_curve - plain, axis=1)[chord_of]
+    return on_curve, np.unique(face[shift > tol.BENT_MIDPOINT * reach])
 
 
 def _crossing_table(walked: NodeWalk, chords: Chords, chord_mid, pre, curves) -> CrossingTable:

@@ -115,10 +115,11 @@ KEPT_MERGE = 0.5
 #: precondition) stay below 15° and only bends tighter than about a cell turn like a corner.
 KEPT_SCALE = 0.5
 
-#: A chord's midpoint moves towards the curve by at most this fraction of its distance to the
-#: centre of the meshed polygon beside it; more would flatten that polygon's quads towards 180°
-#: (a thin polygon between a chord and a cell side has its centre close to the chord).
-MAX_MIDPOINT_SHIFT = 0.25
+#: A chord's midpoint lies on the curve. Where it moved there from the chord's middle by more
+#: than this fraction of its distance to the centre of the meshed polygon beside it, that
+#: polygon's quads would flatten towards 180° at the vertex average (a thin polygon between a
+#: chord and a cell side has its centre close to the chord): its centre is searched instead.
+BENT_MIDPOINT = 0.25
 
 #: Fig. 6 spokes (an isolated point's or a hanging curve's free end's cell is split into four):
 #: a spoke ends on a cell side at the star's projection, kept at least SPOKE_SIDE_MARGIN (× the

@@ -43,8 +43,7 @@ SAME_NODE = 1e-9
 class DepthQuads:
     """One depth's subdivision quads, on the finest depth's keys, with the nodes it placed.
 
-    ``node_keys (n,)``, ``node_xy (n, 2)``: the cut's node positions; ``chord_mid_keys (c,)``,
-    ``chord_mid_plain (c, 2)``: its chord midpoints and their straight positions; ``quads
+    ``node_keys (n,)``, ``node_xy (n, 2)``: the cut's node positions; ``quads
     (q, 4)`` node keys, CCW; ``centre_keys``, ``centre_xy``: the polygon centres (and template
     nodes at a border); per quad ``regions``, ``cut`` (of a cut polygon) and ``templated`` (a
     template piece at a border); ``d_leaves``: packed lower-left corners (finest units) of the
@@ -53,8 +52,6 @@ class DepthQuads:
 
     node_keys: np.ndarray
     node_xy: np.ndarray
-    chord_mid_keys: np.ndarray
-    chord_mid_plain: np.ndarray
     quads: np.ndarray
     centre_keys: np.ndarray
     centre_xy: np.ndarray

@@ -95,15 +95,16 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
         )[1]
 
     chord_tol = tol.MAX_CHORD_DEVIATION * mesh.size * 1.0001
-    # Crossings (and kept corners) alternate with chord midpoints along every curve: the graph
-    # of curve edges is bipartite, and in each of its components one side (the nodes) lies
-    # exactly on the curves, the other (the midpoints) within the chord tolerance.
+    # Every vertex on a boundary or region border lies on an input curve (1e-9 of the extent):
+    # crossings, kept corners and chord midpoints alike. Crossings (and kept corners) alternate
+    # with chord midpoints along every curve: the graph of curve edges is bipartite.
     curve_edges = np.concatenate([boundary, border])
-    dist = np.full(len(V), np.nan)
     cv = np.unique(curve_edges)
-    dist[cv] = to_curves(V[cv])
-    assert np.nanmax(dist) <= chord_tol, "a boundary vertex is off the curves"
-    nodes = _node_side(curve_edges, dist, 1e-7 * extent)
+    off = to_curves(V[cv])
+    assert off.max() <= eps, (
+        f"a boundary vertex is {off.max():.3g} off the curves at {V[cv[np.argmax(off)]]}"
+    )
+    nodes = _node_side(curve_edges, V, to_curves)
     mids = 0.5 * (V[boundary[:, 0]] + V[boundary[:, 1]])
     dm = to_curves(mids)
     assert dm.max() <= chord_tol, f"a boundary edge leaves the curve by {dm.max():.3g}"
@@ -232,8 +233,12 @@ def _assert_hanging_carried(V, edges, chains, chord_tol: float, exact: float) ->
             )
 
 
-def _node_side(edges: np.ndarray, dist: np.ndarray, exact: float) -> np.ndarray:
-    """2-colour the curve-edge graph; return the colour class lying exactly on the curves."""
+def _node_side(edges: np.ndarray, V: np.ndarray, to_curves) -> np.ndarray:
+    """2-colour the curve-edge graph; return the colour class of the nodes (crossings and kept
+    vertices) rather than the chord midpoints. A chord midpoint is the curve's point nearest
+    the middle of its two neighbours (``cut._chord_midpoints``); a node is that only by
+    accident, so in each component the class whose vertices are farther from it (the median)
+    is the nodes; a vertex with other than two curve neighbours (a junction) is a node."""
     adj: dict = {}
     for a, b in edges.tolist():
         adj.setdefault(a, []).append(b)
@@ -255,7 +260,17 @@ def _node_side(edges: np.ndarray, dist: np.ndarray, exact: float) -> np.ndarray:
                 else:
                     assert colour[w] != colour[v], "curve edges do not alternate node/midpoint"
         side = [[v for v in comp if colour[v] == c] for c in (0, 1)]
-        best = min(side, key=lambda vs: max(dist[vs]))
-        assert max(dist[best]) <= exact, f"boundary nodes are {max(dist[best]):.3g} off the curves"
-        nodes.extend(best)
+        nodes.extend(max(side, key=lambda vs: _not_midpoint(vs, adj, V, to_curves)))
     return np.asarray(nodes, dtype=np.int64)
+
+
+def _not_midpoint(vs: list, adj: dict, V: np.ndarray, to_curves) -> float:
+    """How far the vertices ``vs`` are from being chord midpoints: the median distance from
+    each to the curve's point nearest its two neighbours' middle (inf with a junction)."""
+    if any(len(adj[v]) != 2 for v in vs):
+        return np.inf
+    pairs = np.array([adj[v] for v in vs])
+    middle = 0.5 * (V[pairs[:, 0]] + V[pairs[:, 1]])
+    # A midpoint is exactly as far from its neighbours' middle as the curve is.
+    gap = to_curves(middle)
+    return float(np.median(np.linalg.norm(V[vs] - middle, axis=1) - gap))

@@ -83,8 +83,9 @@ def test_cut_corners_meet_the_cut_corner_bound(domains, meshes, name, i):
 
 #: The lake's shoreline is a polyline whose vertices turn by up to the sharp angle less than a
 #: cell apart (bends of radius below s): outside the angle guarantee's precondition
-#: (docs/angle-bound.md). There the tilt variant is held to what it measured at these sizes.
-LAKE_TILT_BOUND = (36.0, 141.0)
+#: (docs/angle-bound.md). There the tilt variant is held to what it measured at these sizes
+#: (35.97°–141.35° since every chord midpoint lies on its curve; 36.0°–141.0° before).
+LAKE_TILT_BOUND = (35.9, 141.4)
 
 
 @pytest.mark.parametrize("name,i", [(n, i) for n in SMOOTH for i in range(3)])
