@@ -159,7 +159,8 @@ def _subdivided(job: MeshJob, levels, finest: int, zones) -> Attempt[list[DepthQ
     parts = []
     offset = np.int64(0)
     for lc in levels:
-        part, used = _depth_quads(lc, finest, offset, job.settings.quality == "tilt", zones)
+        bound = tol.transition_bounds(job.settings.delta)[0][0]  # the cut quads' bound
+        part, used = _depth_quads(lc, finest, offset, job.settings.quality == "tilt", zones, bound)
         parts.append(part)
         offset += np.int64(used)
     if zones is not None:  # bands never touch: nothing to join
@@ -172,9 +173,11 @@ def _subdivided(job: MeshJob, levels, finest: int, zones) -> Attempt[list[DepthQ
     return Attempt.made(parts)
 
 
-def _depth_quads(lc: LevelCut, finest: int, offset, tilt: bool, zones) -> tuple[DepthQuads, int]:
+def _depth_quads(
+    lc: LevelCut, finest: int, offset, tilt: bool, zones, bound: float
+) -> tuple[DepthQuads, int]:
     """One depth's polygons subdivided, on the finest keys (its other keys from ``offset``),
-    and how many keys it used."""
+    and how many keys it used; a searched centre keeps the cut quads' ``bound``."""
     polys = lc.polys
     extra = polys.node_keys[polys.node_keys >= NONGRID]
     key_base = int(extra.max() - NONGRID) + 1 if len(extra) else 0
@@ -188,7 +191,7 @@ def _depth_quads(lc: LevelCut, finest: int, offset, tilt: bool, zones) -> tuple[
         if zones is not None and len(lc.zone.transition_sides):
             at_border = np.isin(polys.mid, lc.zone.transition_sides)
             only |= np.bincount(polys.face[at_border], minlength=polys.n_faces) > 0
-        centres = polygon_centres(polys, True, only) if only.any() else None
+        centres = polygon_centres(polys, True, only, bound) if only.any() else None
     sub_quads, sub_face, centre_keys, centre_xy = subdivide(
         polys, key_base, optimise=tilt, centre=centres
     )

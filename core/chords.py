@@ -175,8 +175,12 @@ def _chord_deviation(param, chain, ch_a, ch_b, pa, pb, curves: Curves, s: float)
 
 
 def chord_midpoints_on_curve(param, chain, ch_a, ch_b, pa, pb, curves: Curves) -> np.ndarray:
-    """The curve point closest to each chord's middle, searched on the chord's own curve piece
-    (the chords ``ch_a → ch_b`` as in ``_chord_deviation``)."""
+    """The point of each chord's own curve piece (the chords ``ch_a → ch_b`` as in
+    ``_chord_deviation``) that its midpoint node takes: the one closest to the chord's middle,
+    unless that one lies beside the chord's outer quarters (``MIDPOINT_MIDDLE``: where the piece
+    runs close to a cell side, the nearest point can be next to a node, and the edge between
+    them tiny); then the piece's point on the chord's perpendicular bisector, which is at least
+    half the chord from either node."""
     starts, ends = curves.starts, curves.ends
     mid = (pa + pb) / 2
     first = curves.first_segment[chain[ch_a]]
@@ -194,4 +198,42 @@ def chord_midpoints_on_curve(param, chain, ch_a, ch_b, pa, pb, curves: Curves) -
     pick = np.flatnonzero(dist == best[owner])
     out = mid.copy()
     out[owner[pick]] = q[pick]
+    along = pb - pa
+    length2 = np.einsum("ij,ij->i", along, along)
+    t = np.einsum("ij,ij->i", out - pa, along) / np.where(length2 > 0, length2, 1.0)
+    aside = np.abs(t - 0.5) > tol.MIDPOINT_MIDDLE / 2.0
+    if aside.any():
+        ends_of = _piece_segments(owner, sid, pa, pb, curves)
+        bisected = _on_bisector(owner, *ends_of, mid, along, len(ch_a))
+        out[aside] = bisected[aside]
+    return out
+
+
+def _piece_segments(owner, sid, pa, pb, curves: Curves):
+    """The segments of each chord's curve piece (``owner``, ``sid`` from ``expand_ranges``),
+    the first starting at the chord's start node and the last ending at its end node."""
+    start = curves.starts[sid].copy()
+    end = curves.ends[sid].copy()
+    first = np.r_[True, owner[1:] != owner[:-1]]
+    last = np.r_[owner[1:] != owner[:-1], True]
+    start[first] = pa[owner[first]]
+    end[last] = pb[owner[last]]
+    return start, end
+
+
+def _on_bisector(owner, start, end, mid, along, n: int) -> np.ndarray:
+    """``(n, 2)``: per chord, the point of its piece's segments ``start → end`` on the chord's
+    perpendicular bisector nearest its middle ``mid`` (the piece runs from one side of the
+    bisector to the other, so there is one)."""
+    f0 = np.einsum("ij,ij->i", start - mid[owner], along[owner])
+    f1 = np.einsum("ij,ij->i", end - mid[owner], along[owner])
+    hit = (np.minimum(f0, f1) <= 0.0) & (np.maximum(f0, f1) >= 0.0) & (f0 != f1)
+    w = np.where(hit, f0 / np.where(hit, f0 - f1, 1.0), 0.0)
+    x = start + w[:, None] * (end - start)
+    gap = np.where(hit, np.linalg.norm(x - mid[owner], axis=1), np.inf)
+    best = np.full(n, np.inf)
+    np.minimum.at(best, owner, gap)
+    out = mid.copy()
+    pick = np.flatnonzero(hit & (gap == best[owner]))
+    out[owner[pick]] = x[pick]
     return out

@@ -25,6 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import tolerances as tol
 from .cut import Polygons
 from .geometry import cross2
 from .keys import NONGRID, KeyTable
@@ -80,14 +81,16 @@ def _quad_nodes(poly: Polygons):
     return v, m0[poly.nxt], m0, average
 
 
-def polygon_centres(poly: Polygons, optimise: bool, only: np.ndarray | None = None) -> np.ndarray:
+def polygon_centres(
+    poly: Polygons, optimise: bool, only: np.ndarray | None = None, bound: float = 45.0
+) -> np.ndarray:
     """``(n_faces, 2)``: the vertex averages (the paper's centres), or with ``optimise`` the
     best centres near them (``_best_centres``), for the faces ``only`` (``(n_faces,) bool``)
     when given."""
     v, m1, m0, average = _quad_nodes(poly)
     if not optimise:
         return average
-    return _best_centres(average, poly.face, poly.n_faces, v, m1, m0, only=only)
+    return _best_centres(average, poly.face, poly.n_faces, v, m1, m0, only=only, bound=bound)
 
 
 def polygon_worst_angles(poly: Polygons) -> tuple[np.ndarray, np.ndarray]:
@@ -177,19 +180,26 @@ def _unit(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return d / np.maximum(length, 1e-300)[:, None], length
 
 
-def _best_centres(base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2)), only=None):
+def _best_centres(
+    base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2)), only=None, bound=45.0
+):
     """Per polygon, the centre near ``base`` that maximises its quads' worst angle score.
 
-    Only polygons with a quad outside [45°, 135°] at the vertex average are moved (the others
-    keep the paper's centre). Candidates are grids of offsets around the current best, scaled
+    Only polygons with a quad outside [45°, 135°], or a sliver, at the vertex average are moved
+    (the others keep the paper's centre). Candidates are grids of offsets around the current best, scaled
     by the polygon's size (the mean distance from ``base`` to its vertices); every polygon is
     scored at once for each offset (``_CentreScore``), so the loop runs over the few offsets.
     A centre may not buy a better angle with a sliver edge: it must keep at least half the
-    polygon's worst edge ratio at the vertex average.
+    polygon's worst edge ratio at the vertex average. A polygon whose angles are in bound there
+    but whose edge ratio is below ``CENTRE_MIN_RATIO`` (a chord midpoint moved onto the curve
+    next to the centre) is moved to a centre with that ratio, keeping its angles within
+    ``bound``.
     """
     score = _CentreScore(face, v, m1, m0)
     worst, ratio = score(base[score.faces])
-    todo = worst > math.cos(math.radians(45.0)) + 1e-12
+    limit = math.cos(math.radians(45.0)) + 1e-12
+    sliver = (worst <= limit) & (ratio < tol.CENTRE_MIN_RATIO)
+    todo = (worst > limit) | sliver
     if only is not None:
         todo &= only[score.faces]
     out = base.copy()
@@ -197,7 +207,15 @@ def _best_centres(base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2)),
         return out
     faces = score.faces[todo]
     score = score.subset(faces)
-    best, best_worst, floor = base[faces].copy(), worst[todo], 0.5 * ratio[todo]
+    best, best_worst = base[faces].copy(), worst[todo]
+    # A polygon whose angles are in bound but whose edges are a sliver at the vertex average
+    # takes the first centre with edge ratio CENTRE_MIN_RATIO whose angles stay within the
+    # variant's [bound, 180° − bound], then the best angles at that ratio; the others, the best
+    # angles at half their ratio at the vertex average.
+    sliver = sliver[todo]
+    floor = np.where(sliver, tol.CENTRE_MIN_RATIO, 0.5 * ratio[todo])
+    feasible = ~sliver
+    allowed = math.cos(math.radians(bound)) + 1e-12
     size = np.add.reduceat(np.hypot(*(score.v - best[score.slot]).T), score.starts)
     size /= np.diff(np.r_[score.starts, len(score.face)])
     for step, reach in rounds:
@@ -208,8 +226,10 @@ def _best_centres(base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2)),
                     continue
                 cand = centre + (step * size)[:, None] * np.array([i, j], dtype=np.float64)
                 w, r = score(cand)
-                better = (w < best_worst - 1e-12) & (r >= floor)
+                fixes = ~feasible & (w <= allowed)
+                better = ((w < best_worst - 1e-12) | fixes) & (r >= floor)
                 best[better] = cand[better]
                 best_worst[better] = w[better]
+                feasible |= better
     out[faces] = best
     return out

@@ -121,6 +121,19 @@ KEPT_SCALE = 0.5
 #: chord and a cell side has its centre close to the chord): its centre is searched instead.
 BENT_MIDPOINT = 0.25
 
+#: A chord's midpoint node is the curve's point nearest the chord's middle when that point lies
+#: beside the middle half of the chord (its projection within 0.5 ± MIDPOINT_MIDDLE / 2 of the
+#: chord's length from its start); otherwise the curve's point on the chord's perpendicular
+#: bisector, which is at least half the chord from both nodes. Where a shoreline runs along a
+#: cell side the nearest point can sit next to a node: edge ratios of 0.002 on the lake.
+MIDPOINT_MIDDLE = 0.5
+
+#: A searched polygon centre keeps every quad's edge ratio (shortest / longest edge) at least
+#: this (and at least half the ratio at the vertex average): without it the search put centres
+#: next to a side's midpoint on the lake (edge ratio 0.0015) once chord midpoints lay on the
+#: curve.
+CENTRE_MIN_RATIO = 0.1
+
 #: Fig. 6 spokes (an isolated point's or a hanging curve's free end's cell is split into four):
 #: a spoke ends on a cell side at the star's projection, kept at least SPOKE_SIDE_MARGIN (× the
 #: side) from the side's ends, and pulled towards the star by SPOKE_BULGE × the side's length,

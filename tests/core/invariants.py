@@ -124,7 +124,7 @@ def assert_valid_mesh(mesh: QuadMesh, domain: ValidDomain) -> dict:
 
     hanging = [c for c, t in zip(arr.chains, two_sided) if not t]
     if hanging:
-        _assert_hanging_carried(V, u, hanging, chord_tol, 1e-7 * extent)
+        _assert_hanging_carried(V, u, hanging, eps)
     # Junctions, the free ends of hanging curves and isolated points are mesh vertices exactly.
     ends = [c[[0, -1]] for c, closed in zip(arr.chains, arr.closed) if not closed]
     for p in np.concatenate(ends) if ends else []:
@@ -209,10 +209,10 @@ def crossing_corner_angles(mesh: QuadMesh, domain: ValidDomain, nodes: np.ndarra
     return ang[np.isin(mesh.quads, crossing)]
 
 
-def _assert_hanging_carried(V, edges, chains, chord_tol: float, exact: float) -> None:
-    """Each hanging chain is a path of mesh edges: its ends are mesh vertices, and between two
-    consecutive mesh vertices lying exactly on it there is an edge, or a vertex within the chord
-    tolerance joined to both (the chord's midpoint, on a curved chain)."""
+def _assert_hanging_carried(V, edges, chains, exact: float) -> None:
+    """Each hanging chain is a path of mesh edges: its ends are mesh vertices, and two
+    consecutive mesh vertices lying on it (within ``exact``; chord midpoints lie on it too)
+    are joined by an edge."""
     adj: dict = {}
     for a, b in edges.tolist():
         adj.setdefault(a, set()).add(b)
@@ -227,10 +227,7 @@ def _assert_hanging_carried(V, edges, chains, chord_tol: float, exact: float) ->
             )
         order = on[np.argsort(shapely.line_locate_point(line, shapely.points(V[on])))]
         for u, w in zip(order[:-1], order[1:]):
-            common = [m for m in adj[u] & adj[w] if d[m] <= chord_tol]
-            assert w in adj[u] or common, (
-                f"the hanging curve is not carried between {V[u]} and {V[w]}"
-            )
+            assert w in adj[u], f"the hanging curve is not carried between {V[u]} and {V[w]}"
 
 
 def _node_side(edges: np.ndarray, V: np.ndarray, to_curves) -> np.ndarray:
