@@ -1,9 +1,10 @@
 """What ``--report`` says about a mesh: one dictionary (``mesh_report``, what ``--report --json``
 prints) and its text (``report_text``); and the progress bar the command line draws.
 
-The figures: the paper's Table-1 row (section 4), the irregular interior vertices, the stage
-that made the worst angle, how the size was used and refined, the boundary's size, Verdict's
-quad metrics with their acceptable ranges, and the time of each stage.
+The figures: the paper's Table-1 row (section 4), the irregular interior vertices, the worst
+angle (the one farthest from 90°), the quad it is in and the stage that made it, how the size
+was used and refined, the boundary's size, Verdict's quad metrics with their acceptable ranges,
+and the time of each stage.
 """
 
 from __future__ import annotations
@@ -22,7 +23,11 @@ def mesh_report(mesh: QuadMesh) -> dict:
     out = {key: q[key] for key in ("v", "E", "theta_min", "theta_max", "alpha_min", "alpha_avg")}
     out["irregular"] = q["irregular"]
     if mesh.origin is not None and mesh.n_quads:
-        worst = int(np.argmin(corner_angles(mesh.corners()).min(axis=1)))
+        # The worst angle is the one farthest from 90°, the smallest or the largest.
+        angles = corner_angles(mesh.corners())
+        off = np.abs(angles - 90.0)
+        worst = int(np.argmax(off.max(axis=1)))
+        out["worst_angle"] = float(angles[worst, np.argmax(off[worst])])
         out["worst_angle_made_by"] = ORIGIN_NAMES[int(mesh.origin[worst])]
         out["worst_angle_at"] = mesh.vertices[mesh.quads[worst]].mean(axis=0).tolist()
     st = mesh.stats
@@ -60,7 +65,11 @@ def report_text(rep: dict) -> str:
         f"irregular interior vertices: {rep['irregular']}",
     ]
     if "worst_angle_made_by" in rep:
-        lines.append(f"worst angle made by: {rep['worst_angle_made_by']}")
+        x, y = rep["worst_angle_at"]
+        lines.append(
+            f"worst angle: {rep['worst_angle']:.2f}° in the quad at ({x:.6g}, {y:.6g}), "
+            f"made by {rep['worst_angle_made_by']}"
+        )
     if "size_used" in rep:
         lines += _size_lines(rep)
     if "verdict" in rep:

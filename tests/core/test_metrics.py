@@ -100,3 +100,25 @@ def test_summary_and_report_on_a_tilt_mesh(capsys, tmp_path):
     for name, (lo, hi) in VERDICT_ACCEPTABLE.items():
         assert f"{name.replace('_', ' ')}: " in out and f"[{lo:g}, {hi:g}]: " in out
     assert "min angle: 45 / " in out and "[45, 90]: 100.0%" in out
+
+
+@pytest.mark.parametrize("name, quality", [("star", "paper"), ("lake", "tilt"), ("text", "paper")])
+def test_the_report_says_where_the_worst_angle_is(name, quality, capsys, tmp_path):
+    """--report names the angle farthest from 90° (smallest or largest), the quad it is in
+    (its centre lies inside that quad, whose angles include it) and the stage that made it."""
+    import shapely
+
+    from core.quality import corner_angles
+
+    domain = core.Domain.load(sample_path(name)).validated()
+    size = domain.extent / 60
+    mesh = core.quad_mesh(domain, size=size, quality=quality)
+    angles = corner_angles(mesh.corners())
+    farthest = angles.flat[np.argmax(np.abs(angles - 90.0))]
+    args = ["mesh", str(sample_path(name)), "--size", f"{size!r}", "--quality", quality]
+    assert cli_main([*args, "-o", str(tmp_path / "m.json"), "--report"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("worst angle:"))
+    assert f"worst angle: {farthest:.2f}° in the quad at (" in line and "made by " in line
+    x, y = (float(v) for v in line.split("(")[1].split(")")[0].split(","))
+    holds = shapely.contains_xy(shapely.polygons(mesh.corners()), x, y)
+    assert (np.abs(angles[holds] - farthest) < 1e-9).any(axis=1).any()
