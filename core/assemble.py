@@ -158,8 +158,8 @@ def _subdivided(job: MeshJob, levels, finest: int, zones) -> Attempt[list[DepthQ
     the zones' borders."""
     parts = []
     offset = np.int64(0)
+    bound = tol.transition_bounds(job.settings.delta)[0][0]  # the cut quads' bound
     for lc in levels:
-        bound = tol.transition_bounds(job.settings.delta)[0][0]  # the cut quads' bound
         part, used = _depth_quads(lc, finest, offset, job.settings.quality == "tilt", zones, bound)
         parts.append(part)
         offset += np.int64(used)

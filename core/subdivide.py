@@ -186,8 +186,8 @@ def _best_centres(
     """Per polygon, the centre near ``base`` that maximises its quads' worst angle score.
 
     Only polygons with a quad outside [45°, 135°], or a sliver, at the vertex average are moved
-    (the others keep the paper's centre). Candidates are grids of offsets around the current best, scaled
-    by the polygon's size (the mean distance from ``base`` to its vertices); every polygon is
+    (the others keep the paper's centre). Candidates are grids of offsets around the current
+    best, scaled by the polygon's size (the mean distance from ``base`` to its vertices); every polygon is
     scored at once for each offset (``_CentreScore``), so the loop runs over the few offsets.
     A centre may not buy a better angle with a sliver edge: it must keep at least half the
     polygon's worst edge ratio at the vertex average. A polygon whose angles are in bound there

@@ -124,14 +124,15 @@ BENT_MIDPOINT = 0.25
 #: A chord's midpoint node is the curve's point nearest the chord's middle when that point lies
 #: beside the middle half of the chord (its projection within 0.5 ± MIDPOINT_MIDDLE / 2 of the
 #: chord's length from its start); otherwise the curve's point on the chord's perpendicular
-#: bisector, which is at least half the chord from both nodes. Where a shoreline runs along a
-#: cell side the nearest point can sit next to a node: edge ratios of 0.002 on the lake.
+#: bisector, which is at least half the chord from both nodes (where a piece runs along a cell
+#: side, the nearest point can sit next to a node and the edge between them is tiny).
 MIDPOINT_MIDDLE = 0.5
 
-#: A searched polygon centre keeps every quad's edge ratio (shortest / longest edge) at least
-#: this (and at least half the ratio at the vertex average): without it the search put centres
-#: next to a side's midpoint on the lake (edge ratio 0.0015) once chord midpoints lay on the
-#: curve.
+#: A polygon whose angles are in bound at its vertex average but whose quads there have an edge
+#: ratio (shortest / longest edge) below this is a sliver: its centre is searched for one with
+#: at least this ratio, within the variant's angle bound (``subdivide._best_centres``). Once
+#: chord midpoints lay on the curve, a midpoint next to its polygon's vertex average gave the
+#: lake an edge ratio of 0.0015.
 CENTRE_MIN_RATIO = 0.1
 
 #: Fig. 6 spokes (an isolated point's or a hanging curve's free end's cell is split into four):
