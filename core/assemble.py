@@ -22,6 +22,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+import shapely
 
 from . import quadtree
 from . import tolerances as tol
@@ -30,6 +31,7 @@ from .keys import NONGRID, KeyTable, pack, unpack
 from .mesh import TEMPLATE, QuadMesh, boundary_edges_of
 from .quadtree import Grid, Leaves
 from .sizing import split_cells
+from .smoothing import Freedom, Smoothed, smoothed
 from .subdivide import polygon_centres, subdivide
 from .templates import template_quads
 from .transitions import (
@@ -111,6 +113,7 @@ def finish(job: MeshJob, levels: list[LevelCut], zones: Zones | None = None) -> 
         )
         if not angles.ok:
             return angles
+    vertices, moves = _smoothed(job, vertices, quads, origin != TEMPLATE)
     job.timer.lap("assemble", 1.0)
     stats = dict(job.timer.stats)
     stats.update(t_stats)
@@ -120,11 +123,46 @@ def finish(job: MeshJob, levels: list[LevelCut], zones: Zones | None = None) -> 
             "polygons": int(sum(lc.polys.n_faces for lc in levels)),
             "leaves": int(len(leaves)),
             "moved_corners": int(sum(len(lc.moved.keys) for lc in levels)),
+            "smoothing_moves": moves,
         }
     )
     regions = np.concatenate([nodes.regions, t_regions]).astype(np.int64)
     coarsest = job.base.size / 2.0 ** min(lc.depth for lc in levels)
     return Attempt.made(QuadMesh(vertices, quads, regions, edges, coarsest, stats, origin))
+
+
+def _smoothed(job: MeshJob, vertices: np.ndarray, quads: np.ndarray, suspects) -> Smoothed:
+    """The vertices with the free ones of quads outside the variant's bound moved
+    (``smoothing.py``): a vertex at a curve's vertex or at an isolated point stays, one inside
+    a straight piece of a curve slides along it."""
+    reach = tol.ON_INPUT_CURVE * job.dom.extent
+    points = np.reshape(job.dom.points, (-1, 2))
+    starts, ends = job.curves.starts, job.curves.ends
+
+    def freedom(at: np.ndarray) -> Freedom:
+        xy = vertices[at]
+        which, seg = job.tree.query(shapely.points(xy), predicate="dwithin", distance=reach)
+        hits = np.bincount(which, minlength=len(at))
+        pinned = hits > 1
+        rail = np.full((len(at), 2, 2), np.nan)
+        one = np.flatnonzero(hits == 1)
+        if len(one):
+            s = seg[np.searchsorted(which, one)]
+            a, b = starts[s], ends[s]
+            at_end = np.minimum(
+                np.linalg.norm(xy[one] - a, axis=1), np.linalg.norm(xy[one] - b, axis=1)
+            )
+            pinned[one[at_end <= reach]] = True
+            inside = one[at_end > reach]
+            rail[inside, 0], rail[inside, 1] = a[at_end > reach], b[at_end > reach]
+        if len(points):
+            gap = np.linalg.norm(xy[:, None, :] - points[None], axis=2).min(axis=1)
+            pinned |= gap <= reach
+        rail[pinned] = np.nan
+        return Freedom(pinned, rail[:, 0], rail[:, 1])
+
+    bound = tol.variant_bound(job.settings.quality, job.settings.delta)
+    return smoothed(vertices, quads, freedom, bound, suspects)
 
 
 def _tree(job: MeshJob, levels, grid: Grid, finest: int, zones) -> Attempt[Leaves]:

@@ -119,6 +119,7 @@ def cut(
     chains: np.ndarray | None = None,
     pre: SideCrossings | None = None,
     zone: CutZone | None = None,
+    widest_part: float = tol.MAX_KEPT_WEDGE,
 ) -> Polygons:
     """Cut the cells ``cells (k, 2)`` near the curves; see the module docstring.
 
@@ -133,7 +134,8 @@ def cut(
     same corners; its cells replace ``cells``). ``zone`` (``zones.CutZone``) says which cells
     this cut may mesh, which it must subdivide although they are neither cut nor deformed, and
     on which sides the middle is a node of the polygons; with it, curves may leave into another
-    depth's cells.
+    depth's cells. ``widest_part`` is the widest angle the variant allows a quad at a kept
+    vertex (``spokes.spokes``).
     """
     s = grid.size
     if pre is None:
@@ -164,7 +166,7 @@ def cut(
     stars = _stars(walked, key, pts, pt_cell, curves)
     crossed = walked.nodes.take(walked.nodes.is_cross)
     n_nodes, n_pts = len(key), len(pts)
-    split = spokes(stars, chords, crossed, pre, key_base=n_nodes + n_pts)
+    split = spokes(stars, chords, crossed, pre, n_nodes + n_pts, widest_part)
     if not split.ok:
         return Polygons.unresolved(list(split.conflicts))
     return _polygons(pre, walked, key, chords, split.value, pts, curves, region_of, zone)

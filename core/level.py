@@ -184,6 +184,7 @@ class LevelCutter:
             part.chains,
             pre,
             part.zone,
+            180.0 - tol.variant_bound(job.settings.quality, job.settings.delta),
         )
 
     def preview(self, corners: Repelled, since=None):

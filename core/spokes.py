@@ -111,11 +111,18 @@ class _Candidates:
 
 
 def spokes(
-    stars: Stars, chords: Chords, crossed: ChainNodes, sides: SideCrossings, key_base: int
+    stars: Stars,
+    chords: Chords,
+    crossed: ChainNodes,
+    sides: SideCrossings,
+    key_base: int,
+    widest_part: float = tol.MAX_KEPT_WEDGE,
 ) -> Attempt[Spokes]:
     """The spokes of every star (module docstring). ``crossed`` are the crossings (nodes with
     ``side``, ``t``, ``xy``) and ``sides`` the cut's step 1 (``crossings.SideCrossings``);
-    new keys start at ``key_base``."""
+    new keys start at ``key_base``. A wedge is cut into at least width / ``widest_part`` parts
+    (the variant's largest angle: each part is a quad's angle at the star, which smoothing can
+    even out between the parts but not below their mean)."""
     if len(stars) == 0:
         return Attempt.made(Spokes.none())
     cell_key = cell_keys(stars.cell)
@@ -129,7 +136,7 @@ def spokes(
         return Attempt.made(Spokes.none())
     cand = _candidates(np.unique(wedges.star[wide]), stars, chords, crossed, sides)
     wedges = wedges.take(np.flatnonzero(wide))
-    picks, found = _choose_spokes(cand, wedges, stars.xy)
+    picks, found = _choose_spokes(cand, wedges, stars.xy, widest_part)
     failed = wedges.star[~found & stars.strict[wedges.star]]
     if len(failed):
         return Attempt.failed(Conflict(Reason.CROWDED_CORNERS, stars.xy[np.unique(failed)]))
@@ -326,7 +333,7 @@ def _clear_of_chords(chords: Chords, ok, start, end, lo, hi, side_spoke) -> np.n
     return ok
 
 
-def _choose_spokes(cand: _Candidates, wedges: _Wedges, star_xy, chunk=1024):
+def _choose_spokes(cand: _Candidates, wedges: _Wedges, star_xy, widest_part, chunk=1024):
     """The best spokes for every wedge: ``(w, 4)`` chosen candidate indices (−1 pad) and
     ``(w,)`` whether a choice exists.
 
@@ -334,7 +341,8 @@ def _choose_spokes(cand: _Candidates, wedges: _Wedges, star_xy, chunk=1024):
     round) is scored by the polygons it makes in the star's cell — the star, the ends of two
     consecutive rays and the cell corners between them — by their worst corner's min(angle,
     180° − angle), and by the candidates' own scores (the bulge of a side spoke); a part wider
-    than ``MAX_KEPT_WEDGE`` rules a set out (the convex split would undo it). The best set
+    than ``MAX_KEPT_WEDGE`` rules a set out (the convex split would undo it), and so do fewer
+    parts than the wedge's width over ``widest_part``. The best set
     wins, the smaller on a tie. Vectorised over wedges (in chunks, to bound memory) and over
     the sets.
     """
@@ -345,7 +353,7 @@ def _choose_spokes(cand: _Candidates, wedges: _Wedges, star_xy, chunk=1024):
     for group, tables in ((~bare, _COMBOS_WEDGE), (bare, _COMBOS_ALL_ROUND)):
         for lo in range(0, int(group.sum()), chunk):
             w = np.flatnonzero(group)[lo : lo + chunk]
-            p, f = _choose_in(cand, wedges.take(w), star_xy, tables)
+            p, f = _choose_in(cand, wedges.take(w), star_xy, tables, widest_part)
             picks[w, : p.shape[1]] = p
             found[w] = f
     return picks, found
@@ -370,7 +378,7 @@ _COMBOS_ALL_ROUND = _combo_table((3, 4))
 _ABSENT, _PAD = 1e6, 2e6
 
 
-def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table):
+def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table, widest_part):
     """``_choose_spokes`` for wedges ``w`` that all have chords, or all have none, with the
     candidate sets ``table (m, k)``."""
     n = len(w.star)
@@ -379,6 +387,8 @@ def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table):
     part = rays[:, :, 1:] - rays[:, :, :-1]
     real = part > 1e-9
     ok &= ~np.any(real & (part > tol.MAX_KEPT_WEDGE), axis=2)
+    width = 360.0 if n and np.isnan(w.start[0]) else w.width  # all round, or between chords
+    ok &= real.sum(axis=2) >= np.ceil(np.asarray(width) / widest_part - 1e-9)[..., None]
     worst_part = _worst_part_corner(cand, w, star_xy, rays, ray_end)
     worst = np.minimum(np.where(real, worst_part, np.inf).min(axis=2), score)
     worst = np.where(ok, worst, -np.inf)

@@ -245,3 +245,19 @@ def transition_bounds(delta: float) -> dict:
     gives 45° on an exact one, and less on the deformed and cut quads it splits here."""
     cut = math.degrees(math.atan(2.0 * delta))
     return {0: (cut, 180.0 - cut), 1: (48.67, 148.8), 2: (45.0, 135.0), 3: (cut, 180.0 - cut)}
+
+
+#: A boundary vertex that smoothing slides along its straight piece of curve keeps this far
+#: (× the piece) from the piece's ends: it stays inside the piece, so the curve vertices at
+#: its ends stay where the chords meet them.
+RAIL_MARGIN = 0.02
+
+#: The angle bound of each quality variant (degrees; every quad angle within [bound, 180° −
+#: bound]): the tilt variant's [45°, 135°], the paper variant's cut-corner bound arctan(2δ/s).
+#: Quads outside it have their free vertices smoothed (``smoothing.py``).
+TILT_BOUND = 45.0
+
+
+def variant_bound(quality: str, delta: float) -> float:
+    """The smallest angle (degrees) the variant ``quality`` keeps (``TILT_BOUND`` above)."""
+    return TILT_BOUND if quality == "tilt" else math.degrees(math.atan(2.0 * delta))

@@ -1,20 +1,34 @@
 """The sharp-cornered corpus (``corpus.py``): glyphs of seven fonts, random polygons, stars,
 L/T/U shapes, crossing outlines. Each domain is what it claims to be, and meshes at every size
-of the corpus in both variants into a mesh that keeps every invariant. (The angle bound of
-issue 15 is not claimed yet: ``tools/corner_report.py`` measures where it stands.)"""
+of the corpus in both variants into a mesh that keeps every invariant and every angle within
+the paper variant's cut-corner bound [26.57°, 153.43°] — the tilt variant's [45°, 135°] is not
+claimed at sharp corners yet: ``tools/corner_report.py`` measures where it stands."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import core
+from core import tolerances as tol
 from core.fonts import read_text_curves
+from core.geometry import corner_angles
 
 from .corpus import FAMILIES, FONT_DIR, MIN_CORNER, SIZES, cases, min_corner
 from .invariants import assert_valid_mesh
 
 CASES = [c for family in FAMILIES for c in cases(family, count=4)]
+
+#: The paper variant's cut-corner bound, which both variants keep on this class.
+PAPER_BOUND = tol.variant_bound("paper", tol.DELTA)
+
+
+def assert_within_paper_bound(mesh: core.QuadMesh, where: str) -> None:
+    angles = corner_angles(mesh.corners())
+    lo, hi = float(angles.min()), float(angles.max())
+    assert lo >= PAPER_BOUND - 1e-9 and hi <= 180.0 - PAPER_BOUND + 1e-9, (where, lo, hi)
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
@@ -24,6 +38,25 @@ def test_corpus_domains_mesh_validly_at_every_size(case):
         for quality in ("paper", "tilt"):
             mesh = core.quad_mesh(valid, size=frac * valid.extent, quality=quality)
             assert_valid_mesh(mesh, valid)
+            assert_within_paper_bound(mesh, f"{case.name} 1/{round(1 / frac)} {quality}")
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    family=st.sampled_from([f for f in FAMILIES if f != "glyphs"]),
+    seed=st.integers(0, 100_000),
+    frac=st.sampled_from(SIZES),
+    quality=st.sampled_from(["paper", "tilt"]),
+)
+def test_sharp_corners_keep_the_paper_bound(family, seed, frac, quality):
+    """Polygons, stars, L/T/U shapes and crossings drawn at random (every corner at least
+    45° inside the fill): every angle within [26.57°, 153.43°], at every corpus size, in both
+    variants (smoothing moves the free vertices of the quads next to the corners,
+    ``core/smoothing.py``)."""
+    case = next(cases(family, count=1, seed=seed))
+    valid = case.domain.validated(case.fill)
+    mesh = core.quad_mesh(valid, size=frac * valid.extent, quality=quality)
+    assert_within_paper_bound(mesh, case.name)
 
 
 @pytest.mark.parametrize("family", [f for f in FAMILIES if f != "glyphs"])

@@ -81,28 +81,17 @@ def test_cut_corners_meet_the_cut_corner_bound(domains, meshes, name, i):
         assert ang.min() >= bound - 1e-9 and ang.max() <= 180.0 - bound + 1e-9
 
 
-#: The lake's shoreline is a polyline whose vertices turn by up to the sharp angle less than a
-#: cell apart (bends of radius below s): outside the angle guarantee's precondition
-#: (docs/angle-bound.md). There the tilt variant is held to what it measured at these sizes
-#: (35.97°–141.35° since every chord midpoint lies on its curve; 36.0°–141.0° before).
-LAKE_TILT_BOUND = (35.9, 141.4)
-
-
 @pytest.mark.parametrize("name,i", [(n, i) for n in SMOOTH for i in range(3)])
-def test_tilt_variant_is_valid_and_within_45_135(domains, meshes, name, i):
+def test_tilt_variant_is_valid_and_within_45_135(domains, name, i):
     """quality="tilt" (docs/design.md section 0, docs/angle-bound.md) keeps every invariant and puts
-    every angle of every smooth sample in [45°, 135°], at all three sizes; on the lake it stays
-    within its measured bound and never worse than the paper's variant."""
+    every angle of every smooth sample in [45°, 135°], at all three sizes — the lake too, whose
+    shoreline kinks less than a cell apart (outside the guarantee's precondition): the smoothing
+    of docs/design.md section 5d brings its last quads in (35.97°–141.35° before it)."""
     d = domains[name]
     tilted = core.quad_mesh(d, size=d.extent * SIZES[name][i], quality="tilt")
     assert_valid_mesh(tilted, d)
     ang = corner_angles(tilted.corners())
-    if name == "lake":
-        plain = corner_angles(meshes(name, i).corners())
-        assert ang.min() >= max(plain.min(), LAKE_TILT_BOUND[0])
-        assert ang.max() <= min(plain.max(), LAKE_TILT_BOUND[1])
-    else:
-        assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
+    assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
 
 
 def _outside_45_135(mesh) -> int:
