@@ -28,6 +28,11 @@ def vendored():
     return importlib.import_module(MODULE + ".core")
 
 
+#: The paper variant's cut-corner bound arctan(1/2) (docs/angle-bound.md): what the default
+#: quality keeps on text and icons, whose corners are sharp.
+PAPER_BOUND = math.degrees(math.atan(0.5))
+
+
 def outline_of(ob):
     bridge = importlib.import_module(MODULE + ".bridge")
     return bridge.read_outline(ob, bpy.context.evaluated_depsgraph_get())
@@ -98,6 +103,9 @@ def test_text_with_holes(scene):
     assert len(new.data.polygons) == mesh.n_quads > 1000
     assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
     assert ang.max() == pytest.approx(q["theta_max"], abs=0.01)
+    # Sharp corners with the default quality="tilt": within the paper variant's cut-corner
+    # bound at least (docs/angle-bound.md, the corner census; float32 read back).
+    assert ang.min() >= PAPER_BOUND - 0.01 and ang.max() <= 180.0 - PAPER_BOUND + 0.01
     # "Q", "a", "d", "e", "&" and "8" have counters: the fill has holes, so its boundary has
     # more loops than there are characters — as many as the glyph outlines have.
     loops = len(outline_of(text).domain.validated().loops)
@@ -123,6 +131,7 @@ def test_imported_svg(scene):
         assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
         assert ang.max() == pytest.approx(q["theta_max"], abs=0.01)
         assert boundary_loops(ob) == len(outline_of(curve).domain.validated().loops)
+        assert ang.min() >= PAPER_BOUND - 0.01 and ang.max() <= 180.0 - PAPER_BOUND + 0.01
         assert area > 0
 
 
