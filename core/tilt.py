@@ -61,7 +61,8 @@ def tilt_rounds(polys, moved, grid, tree, cut_with, pinned) -> Tilted:
     ``pinned`` are the corners that stay on their isolated points.
 
     The plain cut is scored only when a round does not beat it outright: its quads at polygon
-    vertices alone already put a lower bound on its score, without centres.
+    vertices alone already put a lower bound on its score, without centres. The rounds stop at
+    the first one that does not beat the best (at most ``TILT_ROUNDS``).
     """
     plain_polys, plain_moved = polys, moved
     plain_floor = polygons_bad_at_a_vertex(polys)
@@ -107,6 +108,11 @@ def tilt_rounds(polys, moved, grid, tree, cut_with, pinned) -> Tilted:
                 continue
         if score < best[0]:
             best = (score, polys, moved, measured)
+        else:
+            # A round that does not beat the best: stop. On the glyph corpus the later rounds
+            # took a third of the tilt's time for 3 of 238,852 quads (smoothing after the
+            # assembly takes such quads in, docs/design.md section 5d).
+            break
     if best is None:  # no round was cut: the plain cut stands
         return Tilted(plain_polys, plain_moved, None if measured is None else measured[1])
     return Tilted(best[1], best[2], best[3][1])

@@ -191,8 +191,8 @@ TILT_TARGET = 45.5
 TILT_MAX_MOVE = 0.5
 
 #: The tilt is re-measured on the new cut and repeated at most this many times (a tilted side
-#: moves its crossings, which turns the chords beside them); smooth curves settle in one to
-#: three rounds, kinks closer than a cell may use them all.
+#: moves its crossings, which turns the chords beside them), and stops at the first round that
+#: does not beat the best; smooth curves settle in one to three rounds.
 TILT_ROUNDS = 6
 
 #: When a tilt round's cut fails somewhere (a moved corner came too close to another curve),
