@@ -109,17 +109,16 @@ class _Incidence(NamedTuple):
         return first + np.arange(count.sum())
 
 
-def _independent(candidates: np.ndarray, quads: np.ndarray, rng) -> np.ndarray:
-    """A subset of ``candidates`` no two of which share a quad: those whose random priority is
-    the highest of every quad they are on (Luby's rule)."""
-    priority = np.full(quads.max() + 1, -1.0)
-    priority[candidates] = rng.random(len(candidates))
-    best = priority[quads].max(axis=1)  # per quad
-    win = np.zeros(len(priority), bool)
-    win[candidates] = True
-    loses = priority[quads] < best[:, None]
-    np.logical_and.at(win, quads[loses], False)
-    return candidates[win[candidates]]
+def _independent(candidates: np.ndarray, quads: np.ndarray, inc: _Incidence, rng) -> np.ndarray:
+    """A subset of the sorted ``candidates`` no two of which share a quad: those whose random
+    priority is the highest of every quad they are on (Luby's rule), looked at on their quads
+    alone."""
+    local = quads[np.unique(inc.quad[inc.pairs_of(candidates)])]
+    at = np.minimum(np.searchsorted(candidates, local), len(candidates) - 1)
+    is_candidate = candidates[at] == local
+    priority = np.where(is_candidate, rng.random(len(candidates))[at], -1.0)
+    loses = is_candidate & (priority < priority.max(axis=1)[:, None])
+    return candidates[~np.isin(candidates, local[loses])]
 
 
 def smoothed(
@@ -164,7 +163,7 @@ def smoothed(
         candidates = candidates[~fixed[candidates] & ~stuck[candidates]]
         if len(candidates) == 0:
             break
-        chosen = _independent(candidates, quads, rng)
+        chosen = _independent(candidates, quads, inc, rng)
         moved = _step(xy, quads, inc, chosen, offsets, allowed, rails[chosen])
         stuck[chosen[~moved]] = True
         if moved.any():
