@@ -115,6 +115,12 @@ def corner_angles(corners: np.ndarray) -> np.ndarray:
     return np.where(ang < 0, ang + 360.0, ang)
 
 
+def edge_ratios(corners: np.ndarray) -> np.ndarray:
+    """``(...)`` shortest / longest edge of quads given as ``(..., 4, 2)`` corners."""
+    length = np.linalg.norm(np.roll(corners, -1, axis=-2) - corners, axis=-1)
+    return length.min(axis=-1) / length.max(axis=-1)
+
+
 def interior_angle(a, b, c) -> np.ndarray:
     """Interior angle (degrees, 0–360) at ``b`` of a counter-clockwise polygon ``… a b c …``."""
     u, w = c - b, a - b

@@ -11,16 +11,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .geometry import corner_angles
+from .geometry import corner_angles, edge_ratios
 
 if TYPE_CHECKING:
     from .mesh import QuadMesh
-
-
-def edge_ratios(corners: np.ndarray) -> np.ndarray:
-    """``(F,)`` shortest / longest edge of each quad."""
-    length = np.linalg.norm(np.roll(corners, -1, axis=1) - corners, axis=2)
-    return length.min(axis=1) / length.max(axis=1)
 
 
 def min_angles(mesh: QuadMesh) -> np.ndarray:

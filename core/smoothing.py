@@ -30,6 +30,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import tolerances as tol
+from .geometry import edge_ratios
 
 #: Candidate moves per step: this many directions...
 DIRECTIONS = 16
@@ -77,12 +78,6 @@ def out_of_bound(vertices: np.ndarray, quads: np.ndarray, bound: float) -> np.nd
     dot = ex * np.roll(ex, 1, axis=1) + ey * np.roll(ey, 1, axis=1)  # −cos θ · |e| |e'|
     c = np.cos(np.radians(bound - 1e-7))
     return (dot * dot > c * c * length2 * np.roll(length2, 1, axis=1)).any(axis=1)
-
-
-def _edge_ratio(corners: np.ndarray) -> np.ndarray:
-    """``(...)`` shortest over longest edge of quads ``(..., 4, 2)``."""
-    length = np.linalg.norm(np.roll(corners, -1, axis=-2) - corners, axis=-1)
-    return length.min(axis=-1) / np.maximum(length.max(axis=-1), 1e-300)
 
 
 class _Incidence(NamedTuple):
@@ -210,7 +205,7 @@ def _step(xy, quads, inc: _Incidence, chosen, offsets, allowed, rails) -> np.nda
     dev = corner_deviation(tried)  # (P, K, 4)
     excess = (np.maximum(dev - allowed, 0.0) ** 2).sum(axis=2)
     worst = dev.max(axis=2)
-    ratio = _edge_ratio(tried)
+    ratio = edge_ratios(tried)
     floor = np.minimum(ratio[:, :1], tol.CENTRE_MIN_RATIO)
     total = np.zeros((len(chosen), k))
     np.add.at(total, owner, excess)

@@ -82,7 +82,7 @@ def _quad_nodes(poly: Polygons):
 
 
 def polygon_centres(
-    poly: Polygons, optimise: bool, only: np.ndarray | None = None, bound: float = 45.0
+    poly: Polygons, optimise: bool, only: np.ndarray | None = None, bound: float = tol.TILT_BOUND
 ) -> np.ndarray:
     """``(n_faces, 2)``: the vertex averages (the paper's centres), or with ``optimise`` the
     best centres near them (``_best_centres``), for the faces ``only`` (``(n_faces,) bool``)
@@ -181,7 +181,7 @@ def _unit(d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _best_centres(
-    base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2)), only=None, bound=45.0
+    base, face, n_faces, v, m1, m0, rounds=((0.15, 2), (0.04, 2)), only=None, bound=tol.TILT_BOUND
 ):
     """Per polygon, the centre near ``base`` that maximises its quads' worst angle score.
 
