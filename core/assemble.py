@@ -104,16 +104,23 @@ def finish(job: MeshJob, levels: list[LevelCut], zones: Zones | None = None) -> 
     vertices, quads = assembled.value
     edges = boundary_edges_of(quads)
     origin = np.concatenate([nodes.origin(), np.full(len(t_quads), TEMPLATE)]).astype(np.int8)
-    if finest > 0 and zones is not None:
+    borders = finest > 0 and zones is not None
+    if borders:
         hanging = hanging_nodes(vertices, edges, SAME_NODE * grid.size)
         if len(hanging):
             return Attempt.failed(Conflict(Reason.NOT_CONFORMING, hanging))
-        angles = transition_angle_conflicts(
-            job.base, zones, vertices, quads, origin, job.settings.delta
-        )
+    # The paper variant's borders keep the bounds of the unsmoothed quads; the tilt variant's
+    # keep [45°, 135°], which the template pieces at a border reach only once smoothed.
+    tilt = job.settings.quality == "tilt"
+    if borders and not tilt:
+        angles = _border_angles(job, zones, vertices, quads, origin)
         if not angles.ok:
             return angles
     vertices, moves = _smoothed(job, vertices, quads, origin != TEMPLATE)
+    if borders and tilt:
+        angles = _border_angles(job, zones, vertices, quads, origin)
+        if not angles.ok:
+            return angles
     job.timer.lap("assemble", 1.0)
     stats = dict(job.timer.stats)
     stats.update(t_stats)
@@ -129,6 +136,15 @@ def finish(job: MeshJob, levels: list[LevelCut], zones: Zones | None = None) -> 
     regions = np.concatenate([nodes.regions, t_regions]).astype(np.int64)
     coarsest = job.base.size / 2.0 ** min(lc.depth for lc in levels)
     return Attempt.made(QuadMesh(vertices, quads, regions, edges, coarsest, stats, origin))
+
+
+def _border_angles(job: MeshJob, zones: Zones, vertices, quads, origin) -> Attempt[None]:
+    """The quads beside the zones' borders within their variant's bounds
+    (``transitions.transition_angle_conflicts``)."""
+    settings = job.settings
+    return transition_angle_conflicts(
+        job.base, zones, vertices, quads, origin, settings.delta, settings.quality
+    )
 
 
 def _smoothed(job: MeshJob, vertices: np.ndarray, quads: np.ndarray, suspects) -> Smoothed:

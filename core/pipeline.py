@@ -82,7 +82,7 @@ def quad_mesh(
         (docs/design.md section 9); better angles, about twice the time (docs/angle-bound.md).
     refinement : {"auto", "bands"}
         Where the cut is not resolved at the size: ``"auto"`` refines a zone around a narrow
-        place (quality="paper") where that pays off, else the band of curves there;
+        place where that pays off, else the band of curves there;
         ``"bands"`` always refines whole bands.
     min_size : float, optional
         Smallest cell size refinement may reach, a cap of the user's. By default refinement

@@ -234,15 +234,20 @@ ZONE_SHARE = 0.5
 SPLIT_BLOCK_REACH = 3.5
 
 
-def transition_bounds(delta: float) -> dict:
+def transition_bounds(delta: float, quality: str = "paper") -> dict:
     """The angles (degrees, per quad origin: cut, deformed, template, transition) a quad beside
-    a refinement zone's border must keep, else the zone grows (``transitions.py``). The first
-    three are the bounds the same quads keep away from borders with the paper variant (the only
-    one zones serve): cut quads [arctan(2δ/s), 180° − that] (docs/design.md section 0),
+    a refinement zone's border must keep, else the zone grows (``transitions.py``).
+
+    With ``quality="tilt"`` every kind keeps [45°, 135°], the tilt variant's bound, checked
+    after smoothing (which brings the template pieces of a deformed quad from about 40° into
+    it). With the paper variant the first three are the bounds the same quads keep away from
+    borders: cut quads [arctan(2δ/s), 180° − that] (docs/design.md section 0),
     deformed cells the paper's moved-square bound (section 3.2), template leaves [45°, 135°].
     The template pieces of the coarse quads at a border (``zones.py``, rule 3) keep the cut
     quads' bound, the paper variant's range on smooth curves: a template drawn for a square
     gives 45° on an exact one, and less on the deformed and cut quads it splits here."""
+    if quality == "tilt":
+        return dict.fromkeys(range(4), (TILT_BOUND, 180.0 - TILT_BOUND))
     cut = math.degrees(math.atan(2.0 * delta))
     return {0: (cut, 180.0 - cut), 1: (48.67, 148.8), 2: (45.0, 135.0), 3: (cut, 180.0 - cut)}
 

@@ -301,7 +301,7 @@ def hanging_nodes(vertices, edges, eps) -> np.ndarray:
 
 
 def transition_angle_conflicts(
-    base: Grid, zones: Zones, vertices, quads, origin, delta: float
+    base: Grid, zones: Zones, vertices, quads, origin, delta: float, quality: str = "paper"
 ) -> Attempt[None]:
     """Where two depths meet, the quads of the cells on either side of the border must keep
     the angles the same quads have elsewhere (``tol.transition_bounds``); where they do not,
@@ -311,7 +311,7 @@ def transition_angle_conflicts(
     corners = vertices[quads]
     centre = corners.mean(axis=1)
     ang = corner_angles(corners)
-    bounds = tol.transition_bounds(delta)
+    bounds = tol.transition_bounds(delta, quality)
     lo, hi = np.array([bounds[o] for o in (CUT, DEFORMED, TEMPLATE, TRANSITION)])[origin].T
     bad = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
     if not bad.any():

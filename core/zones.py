@@ -50,7 +50,7 @@ from .curves import Curves
 from .geometry import corner_angles
 from .keys import cell_keys, cells_around, dilate, grid_key, key_cells, pack
 from .level import LevelCut, LevelPart, MeshJob, cut_depths, straddles_border
-from .mesh import CUT, TRANSITION
+from .mesh import CUT, DEFORMED, TRANSITION
 from .options import estimated_quads
 from .quadtree import Grid
 from .repel import CornerPositions, curve_clearance
@@ -68,11 +68,17 @@ LOCAL_ROUNDS = 12
 #: A zone whose border does not work out somewhere grows this many coarse cells outwards there.
 WIDEN_RING = 2
 
-#: The conflicts that refinement zones handle: two curve pieces close together (a narrow neck,
-#: a thin strip, a hole near its outline), loops smaller than a cell, and cut quads that miss
-#: the angle bound where the cut is otherwise resolved (``angle_misses``). A curve that bends
-#: too tightly for the size usually does so along much of its length (a long shoreline), where
-#: every zone round recuts the whole depth: bands are faster there (docs/design.md section 6).
+#: Refining for quads outside the angle bound stops after this many rounds in a row that leave
+#: no fewer of them (a halving can add a few misses on the way to removing them: 8 -> 10 -> 0
+#: on a hole near its outline with tilt).
+STALE_ROUNDS = 2
+
+#: The conflicts that refinement zones handle, in both quality variants: two curve pieces close
+#: together (a narrow neck, a thin strip, a hole near its outline), loops smaller than a cell,
+#: and quads that miss the variant's bound where the cut is otherwise resolved
+#: (``angle_misses``). A curve that bends too tightly for the size usually does so along much
+#: of its length (a long shoreline), where every zone round recuts the whole depth: bands are
+#: faster there (docs/design.md section 6).
 ZONE_REASONS = (Reason.CLOSE_CURVES, Reason.LOOP_IN_CELL, Reason.ANGLE_BOUND)
 
 _SIDES = ((0, -1), (1, 0), (0, 1), (-1, 0))  # S, E, N, W neighbours
@@ -285,26 +291,25 @@ def mesh_by_zones(
 ) -> Refined | None:
     """Refine zones around the places ``failure`` names until every depth is cut, the
     transitions keep their angles and the cut quads keep the variant's bound
-    (``angle_misses``). None where zones do not pay off (logged): another kind of conflict
+    (``angle_misses``), in either quality variant. None where zones do not pay off (logged):
+    another kind of conflict
     (``ZONE_REASONS``), a zone over ``ZONE_SHARE`` of its band, more than ``LOCAL_ROUNDS``
     rounds, or a place refining does not change; whole bands refine instead.
 
     A mesh that only misses the angle bound somewhere is kept (``best``: the unrefined one to
     start with, whose misses ``failure`` names): where zones cannot do better, it is the
-    answer, never a refusal. Refining for misses goes on while it leaves fewer of them (a miss
-    that a halving does not remove is not the cells' size: two curves meeting at a small
-    angle just outside a kept vertex's block, say)."""
+    answer, never a refusal. Refining for misses goes on until ``STALE_ROUNDS`` rounds in a row
+    leave no fewer of them (a miss that halvings do not remove is not the cells' size: two
+    curves meeting at a small angle just outside a kept vertex's block, say)."""
     if job.settings.refinement == "bands":
         return best
-    if job.settings.quality == "tilt":
-        # Its quads keep [45°, 135°]; the templated cut quads at a zone's border do not.
-        return best or _use_bands('quality="tilt" keeps [45°, 135°], which zone borders do not')
     if not all(c.reason in ZONE_REASONS for c in failure.conflicts):
         return best or _use_bands(f"{failure.reason} (not a place zones refine)")
     misses = len(failure.places()) if best is not None else math.inf
     zones = Zones()
     cuts = {0: ((zones.signature(0), id(None)), first)}
     levels = [first.value] if first.ok else []
+    stale = 0
     for _round in range(LOCAL_ROUNDS):
         zones = refined_zones(job, zones, failure)
         if zones is None:
@@ -324,8 +329,12 @@ def mesh_by_zones(
             failure = angle_misses(job, result.value, zones)
             left = 0 if failure.ok else len(failure.places())
             if left >= misses:
-                log.info("refining leaves %d quads outside the angle bound, not fewer: done", left)
-                return best
+                stale += 1
+                log.info("refining leaves %d quads outside the angle bound, not fewer", left)
+                if stale >= STALE_ROUNDS:
+                    return best
+                continue
+            stale = 0
             finest = zones.depths - 1
             best = Refined(
                 result.value,
@@ -341,15 +350,19 @@ def mesh_by_zones(
 
 
 def angle_misses(job: MeshJob, mesh, zones: Zones | None) -> Attempt[None]:
-    """The cut quads outside the paper variant's cut-corner bound (docs/design.md section 0),
-    away from the blocks of cells that kept vertices, points and curve ends split (where the
+    """The quads outside the variant's bound — with the paper variant the cut quads outside
+    its cut-corner bound (docs/design.md section 0), with tilt every quad not from a template
+    outside [45°, 135°] after smoothing —, away from the blocks of cells that kept vertices, points and curve ends split (where the
     paper gives no bound): an ``ANGLE_BOUND`` conflict at their centres. Such a quad is
     resolved by the cut but the curve bends too tightly through it for the size, so the cells
     there refine (zones), as they would for a conflict."""
-    if job.settings.quality != "paper" or mesh.origin is None:
+    if mesh.origin is None:
         return Attempt.made(None)
-    lo, hi = tol.transition_bounds(job.settings.delta)[0]
+    quality = job.settings.quality
+    lo, hi = tol.transition_bounds(job.settings.delta, quality)[CUT]
     cut = (mesh.origin == CUT) | (mesh.origin == TRANSITION)
+    if quality == "tilt":
+        cut |= mesh.origin == DEFORMED
     corners = mesh.vertices[mesh.quads[cut]]
     ang = corner_angles(corners)
     bad = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)

@@ -1,7 +1,8 @@
 """The numbers of ``docs/design.md`` section 6: ``python tools/refinement_report.py [--random N]``.
 
 Refinement zones (``core/zones.py``) against whole-band refinement (``core/bands.py``, what
-``refinement="bands"`` asks for), in the same process on the same domains, quality="paper":
+``refinement="bands"`` asks for), in the same process on the same domains, with
+``--quality`` (default "paper"; "tilt" for docs/design.md section 6a's tilt numbers):
 
 1. A unit circle with a hole of radius 0.5 that comes within ``gap`` of it (the strip of
    ``tests/core/test_refinement.py``) at three (gap, size) pairs: quads, finest size, the length
@@ -10,7 +11,8 @@ Refinement zones (``core/zones.py``) against whole-band refinement (``core/bands
    so bands refine all of it), at size 0.1.
 3. ``N`` seeded random holes near their outline (the distribution of
    ``test_random_narrow_places_refine_in_zones``): how many refine, how many by zones, the total
-   quads and time of each way.
+   quads and time of each way, and how many keep the variant's bound everywhere (the domains
+   are smooth: [26.57°, 153.43°] for paper, [45°, 135°] for tilt).
 4. The lake sample at the bench's size and the real maps of ``tests/data/maps`` (GSHHG at
    natural resolution) at extent / 80, / 160 and / 320: quads, how it refined, the share of the
    curves' length meshed finer, the boundary's size (the length-weighted median boundary edge
@@ -44,12 +46,20 @@ def near_hole(radius: float, gap: float, direction: float = 0.0, n: int = 2000):
     return core.Domain(curves=[ring, (centre + radius * ring)[::-1]]).validated()
 
 
+#: The quality variant every mesh of the report is made with (``--quality``).
+QUALITY = {"quality": "paper"}
+
+#: The smallest angle each variant keeps on smooth curves.
+BOUND = {"paper": float(np.degrees(np.arctan(0.5))), "tilt": 45.0}
+
+
 def run(domain, size: float, zones: bool, repeat: int = 1):
     """The mesh and the median time of ``repeat`` runs, with zones on or off."""
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
-        mesh = core.quad_mesh(domain, size=size, refinement="auto" if zones else "bands")
+        refinement = "auto" if zones else "bands"
+        mesh = core.quad_mesh(domain, size=size, refinement=refinement, **QUALITY)
         times.append(time.perf_counter() - t)
     return mesh, statistics.median(times)
 
@@ -104,7 +114,8 @@ def dumbbells() -> None:
 def random_holes(n: int) -> None:
     rng = np.random.default_rng(1)
     refined = by_zones = 0
-    total = {True: [0, 0.0], False: [0, 0.0]}
+    total = {True: [0, 0.0, 0], False: [0, 0.0, 0]}
+    bound = BOUND[QUALITY["quality"]]
     for _ in range(n):
         radius, gap = rng.uniform(0.25, 0.6), rng.uniform(0.002, 0.012)
         direction, size = rng.uniform(0, 2 * np.pi), rng.choice([0.1, 0.07, 0.05])
@@ -115,13 +126,18 @@ def random_holes(n: int) -> None:
             meshes[zones] = mesh
             total[zones][0] += mesh.n_quads
             total[zones][1] += dt
+            ang = corner_angles(mesh.corners())
+            total[zones][2] += bool(ang.min() >= bound - 1e-9 and ang.max() <= 180 - bound + 1e-9)
         if meshes[True].stats["refinements"]:
             refined += 1
             by_zones += meshes[True].stats.get("refinement") == "zones"
     print(f"\n{n} random holes near their outline: {refined} refine, {by_zones} of them by zones")
     for zones in (True, False):
-        q, t = total[zones]
-        print(f"  {'zones first' if zones else 'bands only '}: {q:,} quads, {t:.2f} s in all")
+        q, t, kept = total[zones]
+        print(
+            f"  {'zones first' if zones else 'bands only '}: {q:,} quads, {t:.2f} s in all, "
+            f"{kept} of {n} within [{bound:.2f}°, {180 - bound:.2f}°]"
+        )
     print(
         f"  ratio: {total[True][0] / total[False][0]:.2f} of the quads, "
         f"{total[True][1] / total[False][1]:.2f} of the time"
@@ -200,7 +216,9 @@ def main() -> None:
     parser.add_argument("--random", type=int, default=40, help="random holes to mesh")
     parser.add_argument("--maps", action="store_true", help="only the lake and the real maps")
     parser.add_argument("--corners", action="store_true", help="only the maps' corner census")
+    parser.add_argument("--quality", choices=("paper", "tilt"), default="paper")
     args = parser.parse_args()
+    QUALITY["quality"] = args.quality
     logging.disable(logging.WARNING)
     if args.corners:
         corners()

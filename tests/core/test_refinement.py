@@ -3,9 +3,9 @@
 A circle with a circular hole that nearly touches it leaves a strip of the domain a few
 thousandths wide. At the requested size that strip runs through cells whose chords would be
 closer than ``MIN_CHORD_GAP`` × s, so the boundary cell size is halved until they are not — or,
-below ``min_size``, the error names the place. Refinement is local: the paper variant refines a
-zone around the strip only (``zones.py``), and where zones do not pay off, the band of curves
-that needs it (``bands.py``): a circle far from the strip keeps the requested size.
+below ``min_size``, the error names the place. Refinement is local, in both quality variants:
+a zone around the strip only (``zones.py``), and where zones do not pay off, the band of
+curves that needs it (``bands.py``): a circle far from the strip keeps the requested size.
 """
 
 from __future__ import annotations
@@ -77,10 +77,9 @@ def test_a_thin_strip_is_refined_until_its_chords_keep_apart(nearly_touching, qu
     ang = corner_angles(mesh.corners())
     if quality == "tilt":  # the curves are smooth (R = 0.5 ≥ 2 s once refined)
         assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
-        assert mesh.stats["refinement"] == "bands"  # zone borders would not keep 45°-135°
     else:
         _assert_paper_bounds(mesh)
-        assert mesh.stats["refinement"] == "zones"
+    assert mesh.stats["refinement"] == "zones"
 
 
 def test_a_narrow_place_refines_only_a_zone_around_it(nearly_touching):
@@ -229,24 +228,31 @@ def test_a_coarse_curve_in_finer_cells_refines_its_band(quality, monkeypatch, ca
     assert mesh.size < 0.1
 
 
-@settings(
-    max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
-)
-@given(
+#: A hole of random radius within ``gap`` of its outline in a random direction, at a size.
+NEAR_HOLES = dict(
     radius=st.floats(0.25, 0.6),
     gap=st.floats(0.002, 0.012),
     direction=st.floats(0.0, 2 * np.pi),
     size=st.sampled_from([0.1, 0.07, 0.05]),
 )
+
+
+def _hole_near_outline(radius: float, gap: float, direction: float):
+    centre = (1.0 - radius - gap) * np.array([np.cos(direction), np.sin(direction)])
+    hole = centre + radius * np.column_stack([np.cos(T), np.sin(T)])
+    return core.Domain(curves=[_circle(0.0), hole[::-1]]).validated()
+
+
+@settings(
+    max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(**NEAR_HOLES)
 def test_random_narrow_places_refine_in_zones(radius, gap, direction, size):
     """A hole of random radius within ``gap`` of its outline in a random direction: the zone
     mesh keeps every invariant, costs no more quads than band refinement, and keeps its
     angles (``_assert_no_worse_than_bands``); where bands need not refine, zones refine only
     to bring cut quads into the bound."""
-    centre = (1.0 - radius - gap) * np.array([np.cos(direction), np.sin(direction)])
-    domain = core.Domain(
-        curves=[_circle(0.0), (centre + radius * np.column_stack([np.cos(T), np.sin(T)]))[::-1]]
-    ).validated()
+    domain = _hole_near_outline(radius, gap, direction)
     zoned = core.quad_mesh(domain, size=size)
     assert_valid_mesh(zoned, domain)
     if zoned.stats["refinements"] == 0:
@@ -261,6 +267,25 @@ def test_random_narrow_places_refine_in_zones(radius, gap, direction, size):
         return
     assert zoned.n_quads <= whole.n_quads
     _assert_no_worse_than_bands(zoned, whole)
+
+
+@settings(
+    max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(**NEAR_HOLES)
+def test_random_narrow_places_keep_45_135_with_tilt(radius, gap, direction, size):
+    """The same holes near their outline with quality="tilt": smooth curves, so every angle
+    within [45°, 135°] — where the strip between them is too narrow for the cells, zones
+    refine around it (their borders held to that bound after smoothing) and, where the cut is
+    resolved but squeezes quads between the two curves, refine there too
+    (``zones.angle_misses``); whole bands (the fallback) leave 22 of 40 such domains outside
+    the bound."""
+    domain = _hole_near_outline(radius, gap, direction)
+    mesh = core.quad_mesh(domain, size=size, quality="tilt")
+    assert_valid_mesh(mesh, domain)
+    ang = corner_angles(mesh.corners())
+    assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9, (ang.min(), ang.max())
+    assert mesh.stats.get("refinement") in (None, "zones")
 
 
 def _cut_quads_out_of_bound(mesh) -> int:
