@@ -116,3 +116,24 @@ def select_only(*objects):
     for ob in objects:
         ob.select_set(True)
     bpy.context.view_layer.objects.active = objects[-1]
+
+
+def interior_angles(loop: np.ndarray) -> np.ndarray:
+    """``(n,)`` degrees: the angle at each vertex of ``loop`` on its left (the validated
+    domain's loops have the meshed face on their left)."""
+    prev, nxt = np.roll(loop, 1, axis=0) - loop, np.roll(loop, -1, axis=0) - loop
+    turn = nxt[:, 0] * prev[:, 1] - nxt[:, 1] * prev[:, 0]  # numpy 2 has no 2-D np.cross
+    ang = np.degrees(np.arctan2(turn, np.einsum("ij,ij->i", nxt, prev)))
+    return np.where(ang < 0, ang + 360.0, ang)
+
+
+def assert_tilt_bound(ang: np.ndarray, loops, tol: float = 0.01) -> None:
+    """Issue 15's bound for quality="tilt", read back in float32 (``tol`` degrees): every quad
+    angle within [45°, 135°], except that each input corner below 45° keeps exactly one quad
+    angle, equal to its own."""
+    corners = np.concatenate([interior_angles(np.asarray(loop)) for loop in loops])
+    acute = np.sort(corners[corners < 45.0 - tol])
+    low = np.sort(ang[ang < 45.0 - tol])
+    assert len(low) == len(acute), (low, acute)
+    assert np.allclose(low, acute, atol=tol), (low, acute)
+    assert ang.max() <= 135.0 + tol, ang.max()

@@ -12,6 +12,7 @@ import pytest
 from .conftest import MODULE, USER, bpy
 from .helpers import (
     assert_has_vertices,
+    assert_tilt_bound,
     boundary_loops,
     face_regions,
     faces_and_world_positions,
@@ -26,11 +27,6 @@ DATA = Path(__file__).resolve().parents[1] / "data"
 
 def vendored():
     return importlib.import_module(MODULE + ".core")
-
-
-#: The paper variant's cut-corner bound arctan(1/2) (docs/angle-bound.md): what the default
-#: quality keeps on text and icons, whose corners are sharp.
-PAPER_BOUND = math.degrees(math.atan(0.5))
 
 
 def outline_of(ob):
@@ -103,13 +99,13 @@ def test_text_with_holes(scene):
     assert len(new.data.polygons) == mesh.n_quads > 1000
     assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
     assert ang.max() == pytest.approx(q["theta_max"], abs=0.01)
-    # Sharp corners with the default quality="tilt": within the paper variant's cut-corner
-    # bound at least (docs/angle-bound.md, the corner census; float32 read back).
-    assert ang.min() >= PAPER_BOUND - 0.01 and ang.max() <= 180.0 - PAPER_BOUND + 0.01
+    # Sharp corners with the default quality="tilt": every angle within [45°, 135°] but the
+    # font's corners below 45° (one, 41.8°, in the "&"), each kept as it is (issue 15 item 8).
+    loops = outline_of(text).domain.validated().loops
+    assert_tilt_bound(ang, loops)
     # "Q", "a", "d", "e", "&" and "8" have counters: the fill has holes, so its boundary has
     # more loops than there are characters — as many as the glyph outlines have.
-    loops = len(outline_of(text).domain.validated().loops)
-    assert boundary_loops(new) == loops > len(text.data.body.replace(" ", ""))
+    assert boundary_loops(new) == len(loops) > len(text.data.body.replace(" ", ""))
 
 
 def test_imported_svg(scene):
@@ -130,8 +126,9 @@ def test_imported_svg(scene):
         assert len(ob.data.polygons) == mesh.n_quads > 100
         assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
         assert ang.max() == pytest.approx(q["theta_max"], abs=0.01)
-        assert boundary_loops(ob) == len(outline_of(curve).domain.validated().loops)
-        assert ang.min() >= PAPER_BOUND - 0.01 and ang.max() <= 180.0 - PAPER_BOUND + 0.01
+        loops = outline_of(curve).domain.validated().loops
+        assert boundary_loops(ob) == len(loops)
+        assert_tilt_bound(ang, loops)  # issue 15 item 8, with the default quality="tilt"
         assert area > 0
 
 
