@@ -350,37 +350,67 @@ def mesh_by_zones(
 
 
 def angle_misses(job: MeshJob, mesh, zones: Zones | None) -> Attempt[None]:
-    """The quads outside the variant's bound — with the paper variant the cut quads outside
-    its cut-corner bound (docs/design.md section 0), with tilt every quad not from a template
-    outside [45°, 135°] after smoothing —, away from the blocks of cells that kept vertices, points and curve ends split (where the
-    paper gives no bound): an ``ANGLE_BOUND`` conflict at their centres. Such a quad is
-    resolved by the cut but the curve bends too tightly through it for the size, so the cells
-    there refine (zones), as they would for a conflict."""
+    """The quads outside the variant's bound where refining can bring them in: an
+    ``ANGLE_BOUND`` conflict at their centres, so that the cells there refine (zones), as
+    they would for a conflict.
+
+    - Paper variant: the cut and transition quads outside its cut-corner bound (docs/design.md
+      section 0), away from the blocks of cells that kept vertices, points and curve ends split
+      (where the paper gives no bound). Such a quad is resolved by the cut but the curve bends
+      too tightly through it for the size.
+    - Tilt variant: every quad not from a template outside [45°, 135°] after smoothing,
+      the split blocks included (a kept corner's spokes, placed for their quads' angles, and a
+      crossing or another corner a fraction of a cell from it: a halving changes that
+      fraction). A quad's angle that fills an input corner below 45° on its own (both its edges
+      on the curves) is that corner's own angle, which no refinement changes: it is left."""
     if mesh.origin is None:
         return Attempt.made(None)
     quality = job.settings.quality
     lo, hi = tol.transition_bounds(job.settings.delta, quality)[CUT]
-    cut = (mesh.origin == CUT) | (mesh.origin == TRANSITION)
+    looked = (mesh.origin == CUT) | (mesh.origin == TRANSITION)
     if quality == "tilt":
-        cut |= mesh.origin == DEFORMED
-    corners = mesh.vertices[mesh.quads[cut]]
+        looked |= mesh.origin == DEFORMED
+    corners = mesh.vertices[mesh.quads[looked]]
     ang = corner_angles(corners)
-    bad = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
-    centre = corners[bad].mean(axis=1)
-    if len(centre) == 0:
-        return Attempt.made(None)
-    cells = depth_cell_sizes(job.base, zones, centre)
-    split_at = _split_vertices(job)
-    if len(split_at):
-        near = shapely.STRtree(shapely.points(split_at))
-        reach = tol.SPLIT_BLOCK_REACH * cells
-        i, j = near.query(shapely.points(centre), predicate="dwithin", distance=reach.max())
-        close = np.zeros(len(centre), bool)
-        close[i[np.linalg.norm(centre[i] - split_at[j], axis=1) <= reach[i]]] = True
-        centre = centre[~close]
+    out = (ang < lo - 1e-9) | (ang > hi + 1e-9)
+    if quality == "tilt":
+        out[out] &= ~_fills_an_input_corner(job, corners, out, ang < lo - 1e-9)
+    centre = corners[out.any(axis=1)].mean(axis=1)
+    if quality == "paper" and len(centre):
+        centre = centre[~_in_split_blocks(job, zones, centre)]
     if len(centre) == 0:
         return Attempt.made(None)
     return Attempt.failed(Conflict(Reason.ANGLE_BOUND, centre))
+
+
+def _fills_an_input_corner(job: MeshJob, corners, out, acute) -> np.ndarray:
+    """For the quad corners ``out (k, 4) bool`` of ``corners (k, 4, 2)``: which are ``acute``
+    and have both of their edges on the input curves (within ``ON_INPUT_CURVE`` of the
+    extent), in ``out``'s order."""
+    quad, at = np.nonzero(out)
+    here = corners[quad, at]
+    after = corners[quad, (at + 1) % 4]
+    before = corners[quad, (at - 1) % 4]
+    mids = np.concatenate([(here + after) / 2, (here + before) / 2])
+    reach = tol.ON_INPUT_CURVE * job.dom.extent
+    hit = np.zeros(len(mids), bool)
+    hit[job.tree.query(shapely.points(mids), predicate="dwithin", distance=reach)[0]] = True
+    on_curves = hit[: len(quad)] & hit[len(quad) :]
+    return acute[quad, at] & on_curves
+
+
+def _in_split_blocks(job: MeshJob, zones: Zones | None, centre: np.ndarray) -> np.ndarray:
+    """``(k,) bool``: the points within ``SPLIT_BLOCK_REACH`` cells (of the depth that meshes
+    them) of a vertex whose block of cells a Fig. 6 split may reach."""
+    split_at = _split_vertices(job)
+    close = np.zeros(len(centre), bool)
+    if len(split_at) == 0:
+        return close
+    reach = tol.SPLIT_BLOCK_REACH * depth_cell_sizes(job.base, zones, centre)
+    near = shapely.STRtree(shapely.points(split_at))
+    i, j = near.query(shapely.points(centre), predicate="dwithin", distance=reach.max())
+    close[i[np.linalg.norm(centre[i] - split_at[j], axis=1) <= reach[i]]] = True
+    return close
 
 
 def depth_cell_sizes(base: Grid, zones: Zones | None, xy: np.ndarray) -> np.ndarray:
