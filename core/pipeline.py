@@ -24,6 +24,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+import shapely
 
 from . import quadtree
 from . import tolerances as tol
@@ -34,7 +35,7 @@ from .domain import Domain, ValidDomain, polyline_length
 from .errors import InvalidOptionError
 from .geometry import segment_tree
 from .level import Memo, MeshJob, cut_level
-from .mesh import QuadMesh
+from .mesh import QuadMesh, border_edges_of
 from .options import Settings, StageTimer, estimated_quads, quads_for
 from .sizing import item_depths
 from .zones import Zones, ZoneScope, angle_misses, mesh_by_zones
@@ -117,6 +118,9 @@ def quad_mesh(
     job = mesh_job(dom, settings, StageTimer(progress))
     result, refinement_stats = _mesh(job)
     stats = dict(result.stats)
+    t_fit = time.perf_counter()
+    stats.update(curve_fit(job, result))
+    stats["t_fit"] = time.perf_counter() - t_fit
     stats["t_validate"] = t_validate
     stats["t_total"] = time.perf_counter() - t_start
     stats["size_requested"] = settings.size
@@ -164,6 +168,38 @@ def _mesh(job: MeshJob) -> tuple[QuadMesh, dict]:
     if refined is None:
         refined = mesh_by_bands(job, first, failure)
     return refined.mesh, refined.stats()
+
+
+def curve_fit(job: MeshJob, mesh: QuadMesh) -> dict:
+    """How closely the mesh carries the curves (docs/design.md section 5c): ``curve_deviation``,
+    the farthest any vertex of a curve that bounds or separates regions lies from the mesh's
+    edges on the curves (a hanging curve's vertices are not measured), and how many of the
+    curves' vertices that turn by more than ``sharp_angle`` are mesh vertices
+    (``corners_kept`` of ``corners``): the others are corners finer than the cell, which the
+    chords carry."""
+    curves = job.curves
+    sharp = curves.xy[curves.turn > job.settings.sharp_angle]
+    out = {"corners": int(len(sharp)), "corners_kept": 0, "curve_deviation": 0.0}
+    if mesh.n_quads == 0:
+        return out
+    if len(sharp):
+        # A kept vertex is placed at the curve's vertex exactly: compare positions on a grid
+        # of ON_INPUT_CURVE × the extent (a sort, not a million shapely points).
+        step = tol.ON_INPUT_CURVE * job.dom.extent
+        origin = np.asarray(job.dom.bounds[:2])
+
+        def on_grid(xy):
+            q = np.rint((xy - origin) / step).astype(np.int64)
+            return q[:, 0] * (1 << 32) + q[:, 1]
+
+        out["corners_kept"] = int(np.isin(on_grid(sharp), on_grid(mesh.vertices)).sum())
+    bounding = (curves.left != curves.right)[curves.vchain]
+    edges = border_edges_of(mesh.quads, mesh.regions, mesh.boundary_edges)
+    if bounding.any() and len(edges):
+        tree = shapely.STRtree(shapely.linestrings(mesh.vertices[edges]))
+        _, dist = tree.query_nearest(shapely.points(curves.xy[bounding]), return_distance=True)
+        out["curve_deviation"] = float(dist.max())
+    return out
 
 
 def _check_asked(job: MeshJob, asked: np.ndarray) -> None:

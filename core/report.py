@@ -3,8 +3,9 @@ prints) and its text (``report_text``); and the progress bar the command line dr
 
 The figures: the paper's Table-1 row (section 4), the irregular interior vertices, the worst
 angle (the one farthest from 90°), the quad it is in and the stage that made it, how the size
-was used and refined, the boundary's size, Verdict's quad metrics with their acceptable ranges,
-and the time of each stage.
+was used and refined, the boundary's size, how far the chords carry the curves from their own
+vertices and how many sharp vertices are mesh vertices (docs/design.md section 5c), Verdict's
+quad metrics with their acceptable ranges, and the time of each stage.
 """
 
 from __future__ import annotations
@@ -41,6 +42,9 @@ def mesh_report(mesh: QuadMesh) -> dict:
         if st.get("curve_length"):
             out["refined_share"] = st["refined_length"] / st["curve_length"]
         out["boundary_size"] = boundary_size(mesh)
+        for key in ("curve_deviation", "corners", "corners_kept"):
+            if key in st:
+                out[key] = st[key]
         out["timings"] = {k[2:]: v for k, v in st.items() if k.startswith("t_")}
     if mesh.n_quads:
         out["verdict"] = {
@@ -101,11 +105,24 @@ def _size_lines(rep: dict) -> list[str]:
         if rep["refinement"]:  # zones around the places, or whole bands of curves
             note += f" (by {rep['refinement']})"
     half, asked = rep["boundary_size"], rep["size_requested"]
-    return [
+    lines = [
         note,
         f"half of the boundary length is on edges up to {half:.6g} "
         f"({half / asked:.2f} of the size asked; 0.5 where nothing refined)",
     ]
+    if "curve_deviation" in rep:
+        lines.append(
+            f"the mesh's boundary passes within {rep['curve_deviation']:.6g} of every vertex "
+            f"of the curves ({rep['curve_deviation'] / asked:.3g} of the size asked)"
+        )
+    if rep.get("corners") and rep["corners_kept"] == rep["corners"]:
+        lines.append(f"all {rep['corners']:,} sharp vertices of the curves are mesh vertices")
+    elif rep.get("corners"):
+        lines.append(
+            f"{rep['corners_kept']:,} of the curves' {rep['corners']:,} sharp vertices are mesh "
+            "vertices; the others are detail finer than the cell, carried by chords"
+        )
+    return lines
 
 
 class ProgressBar:

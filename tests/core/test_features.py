@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import shapely
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -254,11 +255,22 @@ def test_a_clean_polygon_keeps_every_corner(seed, n):
 def test_a_zigzag_outline_meshes_at_the_size_asked(period, ratio, quality):
     """Detail smaller than a cell is carried by chords (issue 16 item 2): the zigzag square
     meshes unrefined at 8–12 teeth per cell, every boundary vertex on the zigzag, half of the
-    boundary on edges of half the size asked."""
+    boundary on edges of half the size asked. What the report says of it is what it is: the
+    boundary passes within ``curve_deviation`` of every tooth (measured here; within the chord
+    check's quarter cell, about two teeth high next to a corner), and of the teeth, which
+    nearly all turn more than 30°, few are mesh vertices: the square's corners and the tips
+    that a chord's midpoint lands on."""
     from core.quality import boundary_size
 
-    loop = _sawtooth_square(1.0, period, ratio * period)
+    amplitude = ratio * period
+    loop = _sawtooth_square(1.0, period, amplitude)
     s = 10 * period
     d, m = meshed([Curve(loop)], s, quality=quality)
     assert m.stats["refinements"] == 0
     assert 0.35 <= boundary_size(m) / s <= 0.65
+    edges = shapely.STRtree(shapely.linestrings(m.vertices[m.boundary_edges]))
+    _, dist = edges.query_nearest(shapely.points(loop), return_distance=True)
+    assert m.stats["curve_deviation"] == pytest.approx(dist.max(), abs=1e-9)  # validation snaps
+    assert amplitude / 2 < m.stats["curve_deviation"] <= tol.MAX_CHORD_DEVIATION * s
+    assert m.stats["corners"] > 0.95 * len(loop)
+    assert 4 <= m.stats["corners_kept"] < 0.2 * m.stats["corners"]

@@ -122,3 +122,38 @@ def test_the_report_says_where_the_worst_angle_is(name, quality, capsys, tmp_pat
     x, y = (float(v) for v in line.split("(")[1].split(")")[0].split(","))
     holds = shapely.contains_xy(shapely.polygons(mesh.corners()), x, y)
     assert (np.abs(angles[holds] - farthest) < 1e-9).any(axis=1).any()
+
+
+@pytest.mark.parametrize("name", ["text", "star", "flower", "countries"])
+def test_the_report_says_how_closely_the_curves_are_carried(name, capsys, tmp_path):
+    """--report --json gives the farthest distance of a curve's vertex from the mesh's edges on
+    the curves (the boundary and the borders between regions) and how many of the curves'
+    sharp vertices are mesh vertices: measured here on the mesh it wrote, they agree; --report
+    says them in words."""
+    import json
+
+    import shapely
+
+    from core.curves import Curves
+    from core.mesh import border_edges_of
+
+    domain = core.Domain.load(sample_path(name)).validated()
+    size = domain.extent / 60
+    out = tmp_path / "m.json"
+    args = ["mesh", str(sample_path(name)), "--size", f"{size!r}", "-o", str(out)]
+    assert cli_main([*args, "--report", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    mesh = core.quad_mesh(domain, size=size)
+    curves = Curves.of(domain)
+    edges = border_edges_of(mesh.quads, mesh.regions, mesh.boundary_edges)
+    tree = shapely.STRtree(shapely.linestrings(mesh.vertices[edges]))
+    _, dist = tree.query_nearest(shapely.points(curves.xy), return_distance=True)
+    assert rep["curve_deviation"] == pytest.approx(dist.max(), rel=1e-9, abs=1e-12)
+    sharp = curves.xy[curves.turn > 30.0]
+    gap = np.linalg.norm(sharp[:, None, :] - mesh.vertices[None], axis=2).min(axis=1)
+    assert rep["corners"] == len(sharp)
+    assert rep["corners_kept"] == int((gap < 1e-9 * domain.extent).sum())
+    assert cli_main([*args, "--report"]) == 0
+    text = capsys.readouterr().out
+    assert "the mesh's boundary passes within" in text
+    assert ("sharp vertices" in text) == (len(sharp) > 0)
