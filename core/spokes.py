@@ -388,7 +388,10 @@ def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table, widest_part):
     real = part > 1e-9
     ok &= ~np.any(real & (part > tol.MAX_KEPT_WEDGE), axis=2)
     width = 360.0 if n and np.isnan(w.start[0]) else w.width  # all round, or between chords
-    ok &= real.sum(axis=2) >= np.ceil(np.asarray(width) / widest_part - 1e-9)[..., None]
+    # The parts' mean stays WEDGE_PART_MARGIN inside the bound: a 270° corner in two parts of
+    # exactly 135° leaves the spokes no room (their ends are placed, not the corner).
+    fewest = np.ceil(np.asarray(width) / (widest_part - tol.WEDGE_PART_MARGIN) - 1e-9)
+    ok &= real.sum(axis=2) >= fewest[..., None]
     worst_part = _worst_part_corner(cand, w, star_xy, rays, ray_end)
     worst = np.minimum(np.where(real, worst_part, np.inf).min(axis=2), score)
     worst = np.where(ok, worst, -np.inf)

@@ -105,6 +105,10 @@ CHORD_GAP_APEX_ZONE = 4.0
 #: every polygon stays convex and the quads at the vertex stay below ~this angle.
 MAX_KEPT_WEDGE = 150.0
 
+#: A wedge at a kept vertex is cut into parts whose mean is at least this much (degrees) below
+#: the widest part the variant allows (``spokes.spokes``' ``widest_part``: 135° with tilt).
+WEDGE_PART_MARGIN = 5.0
+
 #: Corners closer than this (× s) along their chain are one corner at cell size s: only the one
 #: turning most at that scale is kept (``curves.Curves.kept``, docs/design.md section 5c).
 KEPT_MERGE = 0.5
