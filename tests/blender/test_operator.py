@@ -100,7 +100,8 @@ def test_text_with_holes(scene):
     assert ang.min() == pytest.approx(q["theta_min"], abs=0.01)
     assert ang.max() == pytest.approx(q["theta_max"], abs=0.01)
     # Sharp corners with the default quality="tilt": every angle within [45°, 135°] but the
-    # font's corners below 45° (one, 41.8°, in the "&"), each kept as it is (issue 15 item 8).
+    # font's corners below 45° (Blender's font has one of 41.8° in "QuadMesh", as the demo
+    # shows), each kept as it is (issue 15 item 8).
     loops = outline_of(text).domain.validated().loops
     assert_tilt_bound(ang, loops)
     # "Q", "a", "d", "e", "&" and "8" have counters: the fill has holes, so its boundary has
