@@ -292,9 +292,9 @@ def mesh_by_zones(
     """Refine zones around the places ``failure`` names until every depth is cut, the
     transitions keep their angles and the cut quads keep the variant's bound
     (``angle_misses``), in either quality variant. None where zones do not pay off (logged):
-    another kind of conflict
-    (``ZONE_REASONS``), a zone over ``ZONE_SHARE`` of its band, more than ``LOCAL_ROUNDS``
-    rounds, or a place refining does not change; whole bands refine instead.
+    another kind of conflict (``ZONE_REASONS``), a zone over ``ZONE_SHARE`` of its band, more
+    than ``LOCAL_ROUNDS`` rounds, or a place refining does not change; whole bands refine
+    instead.
 
     A mesh that only misses the angle bound somewhere is kept (``best``: the unrefined one to
     start with, whose misses ``failure`` names): where zones cannot do better, it is the
