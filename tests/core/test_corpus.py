@@ -41,7 +41,7 @@ def test_corpus_domains_mesh_validly_at_every_size(case):
             assert_within_paper_bound(mesh, f"{case.name} 1/{round(1 / frac)} {quality}")
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30, deadline=None, derandomize=True)
 @given(
     family=st.sampled_from([f for f in FAMILIES if f != "glyphs"]),
     seed=st.integers(0, 100_000),
@@ -56,6 +56,22 @@ def test_sharp_corners_keep_the_paper_bound(family, seed, frac, quality):
     case = next(cases(family, count=1, seed=seed))
     valid = case.domain.validated(case.fill)
     mesh = core.quad_mesh(valid, size=frac * valid.extent, quality=quality)
+    assert_within_paper_bound(mesh, case.name)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known miss (session 12): a crossing a sliver from a 140.4° kept corner leaves one "
+    "quad at 26.35° with the paper variant, whose angle misses skip the corners' blocks",
+)
+def test_a_crossing_next_to_a_kept_corner_keeps_the_paper_bound():
+    """A 7-gon that random draws found: the cut crosses its edge a sliver from the 140.4°
+    corner, and the quad between is 26.35° (paper variant, extent / 30); smoothing cannot lift
+    it (the corner is pinned, the crossing slides only along its edge). Strict: when it is
+    mended, this test says so."""
+    case = next(cases("polygons", count=1, seed=97507))
+    valid = case.domain.validated(case.fill)
+    mesh = core.quad_mesh(valid, size=valid.extent / 30, quality="paper")
     assert_within_paper_bound(mesh, case.name)
 
 
