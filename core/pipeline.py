@@ -34,6 +34,7 @@ from .curves import Curves
 from .domain import Domain, ValidDomain, polyline_length
 from .errors import InvalidOptionError
 from .geometry import segment_tree
+from .keys import pack
 from .level import Memo, MeshJob, cut_level
 from .mesh import QuadMesh, border_edges_of
 from .options import Settings, StageTimer, estimated_quads, quads_for
@@ -190,7 +191,7 @@ def curve_fit(job: MeshJob, mesh: QuadMesh) -> dict:
 
         def on_grid(xy):
             q = np.rint((xy - origin) / step).astype(np.int64)
-            return q[:, 0] * (1 << 32) + q[:, 1]
+            return pack(q[:, 0], q[:, 1])
 
         out["corners_kept"] = int(np.isin(on_grid(sharp), on_grid(mesh.vertices)).sum())
     bounding = (curves.left != curves.right)[curves.vchain]

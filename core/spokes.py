@@ -120,9 +120,10 @@ def spokes(
 ) -> Attempt[Spokes]:
     """The spokes of every star (module docstring). ``crossed`` are the crossings (nodes with
     ``side``, ``t``, ``xy``) and ``sides`` the cut's step 1 (``crossings.SideCrossings``);
-    new keys start at ``key_base``. A wedge is cut into at least width / ``widest_part`` parts
-    (the variant's largest angle: each part is a quad's angle at the star, which smoothing can
-    even out between the parts but not below their mean)."""
+    new keys start at ``key_base``. A wedge is cut into at least width / (``widest_part`` −
+    ``WEDGE_PART_MARGIN``) parts (``widest_part`` is the variant's largest angle: each part is a
+    quad's angle at the star, which smoothing can even out between the parts but not below
+    their mean)."""
     if len(stars) == 0:
         return Attempt.made(Spokes.none())
     cell_key = cell_keys(stars.cell)
@@ -342,7 +343,7 @@ def _choose_spokes(cand: _Candidates, wedges: _Wedges, star_xy, widest_part, chu
     consecutive rays and the cell corners between them — by their worst corner's min(angle,
     180° − angle), and by the candidates' own scores (the bulge of a side spoke); a part wider
     than ``MAX_KEPT_WEDGE`` rules a set out (the convex split would undo it), and so do fewer
-    parts than the wedge's width over ``widest_part``. The best set
+    parts than the wedge's width over ``widest_part`` − ``WEDGE_PART_MARGIN``. The best set
     wins, the smaller on a tie. Vectorised over wedges (in chunks, to bound memory) and over
     the sets.
     """

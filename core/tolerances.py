@@ -252,7 +252,7 @@ def transition_bounds(delta: float, quality: str = "paper") -> dict:
     gives 45° on an exact one, and less on the deformed and cut quads it splits here."""
     if quality == "tilt":
         return dict.fromkeys(range(4), (TILT_BOUND, 180.0 - TILT_BOUND))
-    cut = math.degrees(math.atan(2.0 * delta))
+    cut = variant_bound("paper", delta)
     return {0: (cut, 180.0 - cut), 1: (48.67, 148.8), 2: (45.0, 135.0), 3: (cut, 180.0 - cut)}
 
 
