@@ -162,7 +162,7 @@ def _mesh(job: MeshJob) -> tuple[QuadMesh, dict]:
         failure = meshed
         if meshed.ok:
             unrefined = Refined(meshed.value, None, 0, job.base.size, 0.0)
-            failure = angle_misses(job, meshed.value, None)
+            failure = angle_misses(job, meshed.value)
             if failure.ok:
                 return unrefined.mesh, unrefined.stats()
     refined = mesh_by_zones(job, first, failure, unrefined)

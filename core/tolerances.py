@@ -231,12 +231,6 @@ BAND_GAP = 4.0
 #: the zone is a small part of the curves.
 ZONE_SHARE = 0.5
 
-#: A quad whose centre is within this many cells of a kept vertex, curve end or point lies in
-#: the block of cells its Fig. 6 split may reach (two cells around its cell, which may itself be
-#: a neighbour of the lattice cell), where the paper gives no angle bound: outside these the
-#: paper variant refines cut quads that miss the cut-corner bound (``zones.angle_misses``).
-SPLIT_BLOCK_REACH = 3.5
-
 
 def transition_bounds(delta: float, quality: str = "paper") -> dict:
     """The angles (degrees, per quad origin: cut, deformed, template, transition) a quad beside

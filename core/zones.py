@@ -326,7 +326,7 @@ def mesh_by_zones(
             if not result.ok:
                 failure = result
                 continue
-            failure = angle_misses(job, result.value, zones)
+            failure = angle_misses(job, result.value)
             left = 0 if failure.ok else len(failure.places())
             if left >= misses:
                 stale += 1
@@ -349,20 +349,22 @@ def mesh_by_zones(
     return best or _use_bands(f"not resolved after {LOCAL_ROUNDS} rounds of zones")
 
 
-def angle_misses(job: MeshJob, mesh, zones: Zones | None) -> Attempt[None]:
+def angle_misses(job: MeshJob, mesh) -> Attempt[None]:
     """The quads outside the variant's bound where refining can bring them in: an
     ``ANGLE_BOUND`` conflict at their centres, so that the cells there refine (zones), as
     they would for a conflict.
 
     - Paper variant: the cut and transition quads outside its cut-corner bound (docs/design.md
-      section 0), away from the blocks of cells that kept vertices, points and curve ends split
-      (where the paper gives no bound). Such a quad is resolved by the cut but the curve bends
-      too tightly through it for the size.
+      section 0). Such a quad is resolved by the cut but the curve bends too tightly through
+      it for the size, or a crossing falls a sliver from a kept corner (a halving moves it to
+      another fraction of the cell): the blocks of cells that kept corners split are looked
+      at too, although the paper gives them no bound (docs/angle-bound.md).
     - Tilt variant: every quad not from a template outside [45°, 135°] after smoothing,
       the split blocks included (a kept corner's spokes, placed for their quads' angles, and a
-      crossing or another corner a fraction of a cell from it: a halving changes that
-      fraction). A quad's angle that fills an input corner below 45° on its own (both its edges
-      on the curves) is that corner's own angle, which no refinement changes: it is left."""
+      crossing or another corner a fraction of a cell from it).
+
+    In both, a quad's angle that fills an input corner below the bound on its own (both its
+    edges on the curves) is that corner's own angle, which no refinement changes: it is left."""
     if mesh.origin is None:
         return Attempt.made(None)
     quality = job.settings.quality
@@ -373,11 +375,8 @@ def angle_misses(job: MeshJob, mesh, zones: Zones | None) -> Attempt[None]:
     corners = mesh.vertices[mesh.quads[looked]]
     ang = corner_angles(corners)
     out = (ang < lo - 1e-9) | (ang > hi + 1e-9)
-    if quality == "tilt":
-        out[out] &= ~_fills_an_input_corner(job, corners, out, ang < lo - 1e-9)
+    out[out] &= ~_fills_an_input_corner(job, corners, out, ang < lo - 1e-9)
     centre = corners[out.any(axis=1)].mean(axis=1)
-    if quality == "paper" and len(centre):
-        centre = centre[~_in_split_blocks(job, zones, centre)]
     if len(centre) == 0:
         return Attempt.made(None)
     return Attempt.failed(Conflict(Reason.ANGLE_BOUND, centre))
@@ -397,36 +396,6 @@ def _fills_an_input_corner(job: MeshJob, corners, out, acute) -> np.ndarray:
     hit[job.tree.query(shapely.points(mids), predicate="dwithin", distance=reach)[0]] = True
     on_curves = hit[: len(quad)] & hit[len(quad) :]
     return acute[quad, at] & on_curves
-
-
-def _in_split_blocks(job: MeshJob, zones: Zones | None, centre: np.ndarray) -> np.ndarray:
-    """``(k,) bool``: the points within ``SPLIT_BLOCK_REACH`` cells (of the depth that meshes
-    them) of a vertex whose block of cells a Fig. 6 split may reach."""
-    split_at = _split_vertices(job)
-    close = np.zeros(len(centre), bool)
-    if len(split_at) == 0:
-        return close
-    reach = tol.SPLIT_BLOCK_REACH * depth_cell_sizes(job.base, zones, centre)
-    near = shapely.STRtree(shapely.points(split_at))
-    i, j = near.query(shapely.points(centre), predicate="dwithin", distance=reach.max())
-    close[i[np.linalg.norm(centre[i] - split_at[j], axis=1) <= reach[i]]] = True
-    return close
-
-
-def depth_cell_sizes(base: Grid, zones: Zones | None, xy: np.ndarray) -> np.ndarray:
-    """``(k,)``: the cell size of the depth that meshes each point."""
-    if zones is None or zones.depths == 1:
-        return np.full(len(xy), base.size)
-    finest = zones.depths - 1
-    return base.size / 2.0 ** zones.depth_at(base.halved(finest).cell_of(xy), finest)
-
-
-def _split_vertices(job: MeshJob) -> np.ndarray:
-    """Where a block of cells may be split (Fig. 6): every sharp vertex (``Curves.sharp``:
-    junctions and curve ends among them) at any cell size, and every isolated point."""
-    c = job.curves
-    at = c.sharp(job.settings.sharp_angle)
-    return np.concatenate([c.xy[at], np.reshape(job.dom.points, (-1, 2))])
 
 
 def _use_bands(why: str) -> None:

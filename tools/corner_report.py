@@ -7,6 +7,9 @@ many meshed, the angle range and the worst case, the share of quads outside the 
 ([45°, 135°] for tilt, [26.57°, 153.43°] for paper), how many boundary vertices lie off the input
 curves (more than 1e-9 of the extent) and how far at most (× s), how much of the boundary is
 refined, and the median time. These are the numbers issue 15 moves.
+
+``--draws N [--seed S] [--quality paper|tilt]`` instead meshes N random draws of a generated
+family, seed and size, and prints how many keep the variant's bound and each one that does not.
 """
 
 from __future__ import annotations
@@ -104,11 +107,45 @@ def report(family: str, count: int) -> None:
                 print(f"- refused ({quality}, {name}, extent/{round(1 / frac)}): {r['error']}")
 
 
+def random_draws(n: int, seed: int, quality: str) -> None:
+    """``n`` draws of a random generated family, seed and corpus size (as the hypothesis test
+    of ``tests/core/test_corpus.py`` draws them, from ``random.Random(seed)``): how many are
+    within the variant's bound, and each one that is not."""
+    import random
+
+    rng = random.Random(seed)
+    families = [f for f in FAMILIES if f != "glyphs"]
+    lo, hi = BOUNDS[quality]
+    within, t = 0, time.perf_counter()
+    for _ in range(n):
+        family, case_seed, frac = rng.choice(families), rng.randint(0, 100_000), rng.choice(SIZES)
+        case = next(cases(family, count=1, seed=case_seed))
+        r = measure(case, frac, quality)
+        if "error" in r:
+            print(f"- refused: {family} seed {case_seed}, extent/{round(1 / frac)}: {r['error']}")
+        elif r["min"] < lo - 1e-9 or r["max"] > hi + 1e-9:
+            print(
+                f"- {family} seed {case_seed}, extent/{round(1 / frac)}: {r['min']:.2f}°–{r['max']:.2f}°"
+            )
+        else:
+            within += 1
+    print(
+        f"{within} of {n} random draws within [{lo:.2f}°, {hi:.2f}°] ({quality}, seed {seed}), "
+        f"{time.perf_counter() - t:.0f} s"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--count", type=int, default=8, help="domains per generated family")
     ap.add_argument("--families", nargs="*", default=list(FAMILIES))
+    ap.add_argument("--draws", type=int, default=0, help="instead: this many random draws")
+    ap.add_argument("--seed", type=int, default=7, help="the random draws' seed")
+    ap.add_argument("--quality", default="paper", choices=sorted(BOUNDS), help="for --draws")
     args = ap.parse_args(argv)
+    if args.draws:
+        random_draws(args.draws, args.seed, args.quality)
+        return 0
     for family in args.families:
         report(family, args.count)
     return 0

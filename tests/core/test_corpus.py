@@ -59,16 +59,12 @@ def test_sharp_corners_keep_the_paper_bound(family, seed, frac, quality):
     assert_within_paper_bound(mesh, case.name)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known miss (session 12): a crossing a sliver from a 140.4° kept corner leaves one "
-    "quad at 26.35° with the paper variant, whose angle misses skip the corners' blocks",
-)
 def test_a_crossing_next_to_a_kept_corner_keeps_the_paper_bound():
     """A 7-gon that random draws found: the cut crosses its edge a sliver from the 140.4°
-    corner, and the quad between is 26.35° (paper variant, extent / 30); smoothing cannot lift
-    it (the corner is pinned, the crossing slides only along its edge). Strict: when it is
-    mended, this test says so."""
+    corner, and the quad between was 26.35° (paper variant, extent / 30), in the block of cells
+    the corner splits; smoothing cannot lift it (the corner is pinned, the crossing slides only
+    along its edge). The paper variant's angle misses now look inside the blocks too, and the
+    cells there refine."""
     case = next(cases("polygons", count=1, seed=97507))
     valid = case.domain.validated(case.fill)
     mesh = core.quad_mesh(valid, size=valid.extent / 30, quality="paper")
