@@ -360,12 +360,26 @@ def _repelled(job: MeshJob, grid: Grid, part: LevelPart, corners: _Corners, guid
     )
     kept = part.kept
     if len(corners.kept_xy):
-        moved, demoted = clear_kept(moved, grid, corners.kept_xy, job.tree, delta)
+        idx = np.flatnonzero(part.kept)
+        fixed = (curves.junction[idx] >= 0) | curves.on_point[idx]
+        # Of the corners in one cell the one turning most stays; junctions, vertices at input
+        # points and isolated points before any other.
+        priority = np.concatenate(
+            [np.where(fixed, np.inf, curves.turn[idx]), np.full(len(corners.free_points), np.inf)]
+        )
+        moved, demoted = clear_kept(
+            moved,
+            grid,
+            corners.kept_xy,
+            job.tree,
+            delta,
+            priority,
+            (corners.pin_keys, corners.pin_xy),
+        )
         kept = part.kept.copy()
         # Junctions, vertices at input points and isolated points cannot be demoted: where
         # the sides of their cell cannot be pushed away, they conflict.
-        idx = np.flatnonzero(part.kept)
-        stuck = demoted[: len(idx)] & ((curves.junction[idx] >= 0) | curves.on_point[idx])
+        stuck = demoted[: len(idx)] & fixed
         if stuck.any() or demoted[len(idx) :].any():
             where = corners.kept_xy[np.flatnonzero(demoted)]
             return Attempt.failed(Conflict(Reason.CROWDED_CORNERS, where))

@@ -30,7 +30,7 @@ import numpy as np
 import shapely
 
 from . import tolerances as tol
-from .geometry import closest_on_segments, points_near_segments
+from .geometry import closest_on_segments, point_line_distance, points_near_segments
 from .keys import KeyTable, cell_keys, pack, unpack
 from .quadtree import Grid
 
@@ -295,6 +295,8 @@ def clear_kept(
     kept_xy: np.ndarray,
     tree: shapely.STRtree,
     delta: float = tol.DELTA,
+    priority: np.ndarray | None = None,
+    pinned: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[Repelled, np.ndarray]:
     """Push the sides of the cell holding each kept vertex to at least δ/2 from it.
 
@@ -305,23 +307,47 @@ def clear_kept(
     vertex is so close to a side that the chord through the nearby crossing passes close to it:
     it is *demoted* to a smooth vertex (the cut then checks that chord's deviation).
 
-    Vectorised over the vertices, side by side (a corner moved for one side is where the next
-    side starts). Each vertex is cleared against the repelled grid; where two vertices move one
-    corner, the later vertex's move is kept.
+    Corners closer than a cell are one corner at that size (docs/design.md section 5c): of the
+    vertices in one cell only the one of highest ``priority (f,)`` stays (the paper: at most
+    one sharp corner per cell); and a vertex whose cell a neighbour's push, or a ``pinned``
+    corner ``(keys, xy)`` (placed after the pushes), brings back within ``MIN_KEPT_CLEARANCE``
+    of it is demoted too, and the pushes are redone without it, until none is lost.
+    Vertices of infinite priority (junctions, input points) are demoted only where their sides
+    cannot be pushed: two in one cell, or one whose clearance is lost, are crowded corners in
+    the cut, and the cells refine.
 
-    Returns the moved corners and a ``(f,) bool`` mask of the demoted vertices.
+    Returns the moved corners (pins not applied) and a ``(f,) bool`` mask of the demoted
+    vertices.
     """
-
-    s = grid.size
-    want = 0.5 * delta * s
-    f = len(kept_xy)
-    demoted = np.zeros(f, bool)
-    if f == 0:
+    demoted = np.zeros(len(kept_xy), bool)
+    if len(kept_xy) == 0:
         return moved, demoted
-    corner_xy = CornerPositions(grid, moved)
+    cell, found = _kept_cells(grid, CornerPositions(grid, moved), kept_xy)
+    movable = np.ones(len(kept_xy), bool) if priority is None else np.isfinite(priority)
+    if priority is not None:
+        demoted |= found & movable & _outranked_in_cell(cell, kept_xy, priority)
+    while True:  # each round demotes at least one more vertex, so it ends
+        cleared, pushed_demoted = _push_sides(
+            moved, grid, kept_xy, tree, delta, cell, found, demoted
+        )
+        final = cleared if pinned is None else cleared.pinned(*pinned)
+        lost = (
+            found
+            & movable
+            & ~pushed_demoted
+            & (_side_clearance(grid, final, kept_xy, cell) < tol.MIN_KEPT_CLEARANCE * grid.size)
+        )
+        if not lost.any():
+            return cleared, pushed_demoted
+        demoted = pushed_demoted | lost
 
+
+def _kept_cells(grid, corner_xy, kept_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(f, 2)`` the moved cell holding each kept vertex (searched among the lattice cell and
+    its neighbours) and ``(f,) bool`` whether one does."""
     offsets = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
     base = grid.cell_of(kept_xy)
+    f = len(kept_xy)
     cell = np.zeros((f, 2), np.int64)
     found = np.zeros(f, bool)
     for di in (0, -1, 1):
@@ -338,6 +364,43 @@ def clear_kept(
             hit = inside & ~found
             cell[hit] = c[hit]
             found |= hit
+    return cell, found
+
+
+def _outranked_in_cell(cell: np.ndarray, xy: np.ndarray, priority: np.ndarray) -> np.ndarray:
+    """``(f,) bool``: the vertices that share their cell with one of higher ``priority``
+    (ties: the earlier one stays) at another place: the copies of a junction, one per chain
+    end, are one vertex."""
+    key = pack(cell[:, 0], cell[:, 1])
+    order = np.lexsort((np.arange(len(key)), -priority, key))
+    first = np.r_[True, key[order][1:] != key[order][:-1]]
+    winner = np.empty(len(key), np.int64)
+    winner[order] = order[first][np.cumsum(first) - 1]
+    return np.any(xy != xy[winner], axis=1)
+
+
+def _side_clearance(grid, moved: Repelled, kept_xy: np.ndarray, cell: np.ndarray) -> np.ndarray:
+    """``(f,)``: each kept vertex's distance to the nearest side of its ``cell`` as ``moved``
+    places its corners."""
+    corner_xy = CornerPositions(grid, moved)
+    quad = [corner_xy(cell + o) for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
+    return np.min(
+        [point_line_distance(kept_xy, quad[k], quad[(k + 1) % 4]) for k in range(4)], axis=0
+    )
+
+
+def _push_sides(moved, grid, kept_xy, tree, delta, cell, found, demoted):
+    """One pass of ``clear_kept``'s pushes for the vertices not ``demoted``, in their
+    ``cell``s; returns the moved corners and the demoted mask (those given, and those whose
+    sides cannot be pushed). Vectorised over the vertices, side by side (a corner moved for
+    one side is where the next side starts); where two vertices move one corner, the later
+    vertex's move is kept."""
+    s = grid.size
+    want = 0.5 * delta * s
+    f = len(kept_xy)
+    demoted = demoted.copy()
+    corner_xy = CornerPositions(grid, moved)
+    offsets = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
     lattice = cell[:, None, :] + offsets[None, :, :]  # (f, 4, 2)
     quad = np.stack([corner_xy(lattice[:, k]) for k in range(4)], axis=1)
     lattice_xy = grid.xy(lattice[..., 0].ravel(), lattice[..., 1].ravel()).reshape(f, 4, 2)

@@ -18,7 +18,11 @@ from core import Curve, Domain
 from core import tolerances as tol
 from core.curves import Curves
 from core.domain import circle
+from core.geometry import point_line_distance
+from core.keys import cell_keys, key_cells
+from core.quadtree import Grid
 from core.quality import corner_angles
+from core.repel import CornerPositions, Repelled, clear_kept
 
 from .conftest import square
 from .invariants import assert_valid_mesh, quad_areas
@@ -274,3 +278,40 @@ def test_a_zigzag_outline_meshes_at_the_size_asked(period, ratio, quality):
     assert amplitude / 2 < m.stats["curve_deviation"] <= tol.MAX_CHORD_DEVIATION * s
     assert m.stats["corners"] > 0.95 * len(loop)
     assert 4 <= m.stats["corners_kept"] < 0.2 * m.stats["corners"]
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n=st.integers(2, 40),
+    pins=st.integers(0, 8),
+)
+def test_corners_closer_than_a_cell_are_one_corner(seed, n, pins):
+    """Issue 16 item 2's policy, on random kept vertices in a few cells (a fifth of them fixed:
+    junctions, input points), a curve through them and pinned corners nearby: of the vertices
+    in one cell only the one of highest priority (the one turning most) stays a corner, and
+    every one that stays keeps ``MIN_KEPT_CLEARANCE`` from its cell's sides once every push
+    and pin is done (fixed ones two to a cell are left to the cut, which refines them)."""
+    rng = np.random.default_rng(seed)
+    grid = Grid(origin=np.zeros(2), size=1.0, levels=4)
+    xy = rng.uniform(2.0, 8.0, (n, 2))
+    priority = np.where(rng.random(n) < 0.2, np.inf, rng.uniform(30.0, 180.0, n))
+    tree = shapely.STRtree([shapely.linestrings(xy[np.argsort(xy[:, 0])])])
+    pin_keys = np.unique(cell_keys(rng.integers(2, 9, (pins, 2))))
+    pin_cells = key_cells(pin_keys)
+    pin_xy = grid.xy(pin_cells[:, 0], pin_cells[:, 1]) + rng.uniform(-0.2, 0.2, (len(pin_keys), 2))
+    unmoved = Repelled(np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2)))
+    moved, demoted = clear_kept(unmoved, grid, xy, tree, tol.DELTA, priority, (pin_keys, pin_xy))
+    corner_xy = CornerPositions(grid, moved.pinned(pin_keys, pin_xy))
+    cell = grid.cell_of(xy)
+    key = cell_keys(cell)
+    stays = ~demoted & np.isfinite(priority)
+    for k in np.unique(key[stays]):
+        here = key == k
+        assert (stays & here).sum() == 1, "two corners stay in one cell"
+        assert priority[stays & here][0] == priority[here].max(), "not the one turning most"
+    quad = [corner_xy(cell + o) for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
+    clearance = np.min(
+        [point_line_distance(xy, quad[i], quad[(i + 1) % 4]) for i in range(4)], axis=0
+    )
+    assert (clearance[stays] >= tol.MIN_KEPT_CLEARANCE * grid.size - 1e-12).all()
