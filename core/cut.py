@@ -35,7 +35,7 @@ from .chords import Chords, chord_conflicts, chord_midpoints_on_curve, chords_of
 from .conflicts import Conflict, Reason
 from .crossings import CrossingTable, SideCrossings, side_crossings
 from .curves import Curves
-from .geometry import point_line_distance
+from .geometry import cell_side_clearance
 from .halfedges import CHORD_BACKWARD, CHORD_FORWARD, Edges, Faces, polygon_faces
 from .keys import NONGRID, KeyTable, cell_keys, corner_cells, grid_key
 from .nodes import NO_CELL, NodeWalk, chain_nodes, locate, walk
@@ -180,10 +180,7 @@ def _crowded_stars(walked: NodeWalk, pts, pt_cell, corner_xy, s) -> list[Conflic
     star_cell = np.concatenate([walked.cell[kept_nodes], pt_cell])
     if len(star_xy) == 0:
         return []
-    quad = [corner_xy(star_cell + o) for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
-    dside = np.min(
-        [point_line_distance(star_xy, quad[k], quad[(k + 1) % 4]) for k in range(4)], axis=0
-    )
+    dside = cell_side_clearance(star_xy, star_cell, corner_xy)
     close = dside < tol.MIN_KEPT_CLEARANCE * s
     return [Conflict(Reason.CROWDED_CORNERS, star_xy[close])] if close.any() else []
 

@@ -143,6 +143,13 @@ def point_line_distance(p, a, b) -> np.ndarray:
     return np.abs(cross2(b - a, p - a)) / np.hypot(*(b - a).T)
 
 
+def cell_side_clearance(xy: np.ndarray, cell: np.ndarray, corner_xy) -> np.ndarray:
+    """``(k,)``: each point's distance to the nearest side (as a line) of its ``cell (k, 2)``,
+    the cell's corners placed by ``corner_xy(corners (k, 2)) -> (k, 2)``."""
+    quad = [corner_xy(cell + o) for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
+    return np.min([point_line_distance(xy, quad[k], quad[(k + 1) % 4]) for k in range(4)], axis=0)
+
+
 def corner_deviations(corners: np.ndarray) -> np.ndarray:
     """``(..., 4)``: how far each corner of quads ``(..., 4, 2)`` (either orientation) is from
     degenerate, min(θ, 180° − θ) in degrees."""

@@ -30,8 +30,9 @@ import numpy as np
 import shapely
 
 from . import tolerances as tol
-from .geometry import closest_on_segments, point_line_distance, points_near_segments
+from .geometry import cell_side_clearance, closest_on_segments, points_near_segments
 from .keys import KeyTable, cell_keys, pack, unpack
+from .nodes import NO_CELL, locate
 from .quadtree import Grid
 
 if TYPE_CHECKING:
@@ -322,49 +323,30 @@ def clear_kept(
     demoted = np.zeros(len(kept_xy), bool)
     if len(kept_xy) == 0:
         return moved, demoted
-    cell, found = _kept_cells(grid, CornerPositions(grid, moved), kept_xy)
+    corner_xy = CornerPositions(grid, moved)
+    cell = locate(grid, kept_xy, corner_xy)
+    found = cell[:, 0] != NO_CELL
+    cell[~found] = 0
     movable = np.ones(len(kept_xy), bool) if priority is None else np.isfinite(priority)
     if priority is not None:
         demoted |= found & movable & _outranked_in_cell(cell, kept_xy, priority)
     while True:  # each round demotes at least one more vertex, so it ends
         cleared, pushed_demoted = _push_sides(
-            moved, grid, kept_xy, tree, delta, cell, found, demoted
+            moved, corner_xy, grid, kept_xy, tree, delta, cell, found, demoted
         )
         final = cleared if pinned is None else cleared.pinned(*pinned)
         lost = (
             found
             & movable
             & ~pushed_demoted
-            & (_side_clearance(grid, final, kept_xy, cell) < tol.MIN_KEPT_CLEARANCE * grid.size)
+            & (
+                cell_side_clearance(kept_xy, cell, CornerPositions(grid, final))
+                < tol.MIN_KEPT_CLEARANCE * grid.size
+            )
         )
         if not lost.any():
             return cleared, pushed_demoted
         demoted = pushed_demoted | lost
-
-
-def _kept_cells(grid, corner_xy, kept_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(f, 2)`` the moved cell holding each kept vertex (searched among the lattice cell and
-    its neighbours) and ``(f,) bool`` whether one does."""
-    offsets = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
-    base = grid.cell_of(kept_xy)
-    f = len(kept_xy)
-    cell = np.zeros((f, 2), np.int64)
-    found = np.zeros(f, bool)
-    for di in (0, -1, 1):
-        for dj in (0, -1, 1):
-            c = base + [di, dj]
-            quad = np.stack([corner_xy(c + o) for o in offsets], axis=1)
-            e = np.roll(quad, -1, axis=1) - quad
-            inside = np.all(
-                e[..., 0] * (kept_xy[:, None, 1] - quad[..., 1])
-                - e[..., 1] * (kept_xy[:, None, 0] - quad[..., 0])
-                >= 0,
-                axis=1,
-            )
-            hit = inside & ~found
-            cell[hit] = c[hit]
-            found |= hit
-    return cell, found
 
 
 def _outranked_in_cell(cell: np.ndarray, xy: np.ndarray, priority: np.ndarray) -> np.ndarray:
@@ -379,27 +361,16 @@ def _outranked_in_cell(cell: np.ndarray, xy: np.ndarray, priority: np.ndarray) -
     return np.any(xy != xy[winner], axis=1)
 
 
-def _side_clearance(grid, moved: Repelled, kept_xy: np.ndarray, cell: np.ndarray) -> np.ndarray:
-    """``(f,)``: each kept vertex's distance to the nearest side of its ``cell`` as ``moved``
-    places its corners."""
-    corner_xy = CornerPositions(grid, moved)
-    quad = [corner_xy(cell + o) for o in ([0, 0], [1, 0], [1, 1], [0, 1])]
-    return np.min(
-        [point_line_distance(kept_xy, quad[k], quad[(k + 1) % 4]) for k in range(4)], axis=0
-    )
-
-
-def _push_sides(moved, grid, kept_xy, tree, delta, cell, found, demoted):
-    """One pass of ``clear_kept``'s pushes for the vertices not ``demoted``, in their
-    ``cell``s; returns the moved corners and the demoted mask (those given, and those whose
-    sides cannot be pushed). Vectorised over the vertices, side by side (a corner moved for
-    one side is where the next side starts); where two vertices move one corner, the later
-    vertex's move is kept."""
+def _push_sides(moved, corner_xy, grid, kept_xy, tree, delta, cell, found, demoted):
+    """One pass of ``clear_kept``'s pushes from the corners ``moved`` (placed by
+    ``corner_xy``) for the vertices not ``demoted``, in their ``cell``s; returns the moved
+    corners and the demoted mask (those given, and those whose sides cannot be pushed).
+    Vectorised over the vertices, side by side (a corner moved for one side is where the next
+    side starts); where two vertices move one corner, the later vertex's move is kept."""
     s = grid.size
     want = 0.5 * delta * s
     f = len(kept_xy)
     demoted = demoted.copy()
-    corner_xy = CornerPositions(grid, moved)
     offsets = np.array([[0, 0], [1, 0], [1, 1], [0, 1]])
     lattice = cell[:, None, :] + offsets[None, :, :]  # (f, 4, 2)
     quad = np.stack([corner_xy(lattice[:, k]) for k in range(4)], axis=1)

@@ -108,8 +108,8 @@ def report(family: str, count: int) -> None:
 
 
 def random_draws(n: int, seed: int, quality: str) -> None:
-    """``n`` draws of a random generated family, seed and corpus size (as the hypothesis test
-    of ``tests/core/test_corpus.py`` draws them, from ``random.Random(seed)``): how many are
+    """``n`` draws, from ``random.Random(seed)``, of a generated family, seed and corpus size
+    (the space the hypothesis test of ``tests/core/test_corpus.py`` draws from): how many are
     within the variant's bound, and each one that is not."""
     import random
 
