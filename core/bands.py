@@ -107,40 +107,79 @@ class BandScope:
         return np.zeros(0, np.int64), np.zeros((0, 2))
 
 
+#: Refining zones for quads outside the angle bound stops after this many rounds in a row that
+#: leave no fewer of them (a halving can add a few misses on the way to removing them: 8 -> 10
+#: -> 0 on a hole near its outline with tilt). A band round doubles a whole band's quads, so
+#: bands refine for them only while each round at least halves them (``mesh_by_bands``).
+STALE_ROUNDS = 2
+
+
 def mesh_by_bands(
-    job: MeshJob, first: Attempt | None, failure: Attempt | None, asked=None
+    job: MeshJob,
+    first: Attempt | None,
+    failure: Attempt | None,
+    asked=None,
+    misses=None,
+    start: Refined | None = None,
 ) -> Refined:
     """Refine whole bands (items closer than ``BAND_GAP`` cells) where ``failure`` says, until
     every depth is cut; raises where that passes ``min_size`` or ``max_elements``. ``asked``:
     the halvings each item starts at (the sizes given to curves and points; ``first`` and
-    ``failure`` are then None: nothing was cut yet)."""
+    ``failure`` are then None: nothing was cut yet).
+
+    ``misses(mesh) -> Attempt`` (``zones.angle_misses``): the quads of a finished mesh outside
+    the variant's bound, which refine their bands too, softly: refining for them goes on
+    while each round at least halves them (a halving that does not is not a matter of size:
+    an input corner or crossing below the bound, a shoreline kinked at every scale), and
+    stops where it would pass ``min_size`` or ``max_elements``; the last mesh that halved them
+    is the answer, never a refusal. Without ``misses`` the first finished mesh is. ``start``:
+    the unrefined mesh when ``failure`` is its misses (it is the answer where no round halves
+    them)."""
     bands = bands_of(job)
     # halvings of the cell size, per chain and point
     depth = np.zeros(bands.n, np.int64) if asked is None else np.asarray(asked, np.int64)
     cuts: dict[int, tuple[bytes, Attempt]] = {}
     if first is not None:
         cuts[0] = (np.ones(bands.n, bool).tobytes(), first)
+    best, fewest = (None, np.inf) if start is None else (start, len(failure.places()))
     while True:
         if failure is not None:
-            depth = refined_bands(job, depth, failure)
+            try:
+                depth = refined_bands(job, depth, failure)
+            except (TooManyElementsError, UnresolvedFeatureError):
+                if best is None:
+                    raise
+                return best
 
         def plan(d, _levels, depth=depth):
             here = depth == d
             return here.tobytes(), BandScope(here, bands)
 
         levels, failure = cut_depths(job, cuts, np.unique(depth).tolist(), plan)
-        if failure is None:
-            result = finish(job, levels)
-            if result.ok:
-                finest = int(depth.max())
-                return Refined(
-                    result.value,
-                    "bands",
-                    finest,
-                    job.base.size / 2.0**finest,
-                    float(bands.length[depth > 0].sum()),
-                )
+        if failure is not None:
+            continue
+        result = finish(job, levels)
+        if not result.ok:
             failure = result
+            continue
+        finest = int(depth.max())
+        refined = Refined(
+            result.value,
+            "bands",
+            finest,
+            job.base.size / 2.0**finest,
+            float(bands.length[depth > 0].sum()),
+        )
+        left = misses(result.value) if misses is not None else Attempt.made(None)
+        if left.ok:
+            return refined
+        count = len(left.places())
+        if count > fewest / 2:
+            log.info(
+                "refining bands leaves %d quads outside the angle bound, kept %d", count, fewest
+            )
+            return best
+        best, fewest, failure = refined, count, left
 
 
 def refined_bands(job: MeshJob, depth: np.ndarray, failure: Attempt) -> np.ndarray:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 import shapely
@@ -165,9 +166,18 @@ def _mesh(job: MeshJob) -> tuple[QuadMesh, dict]:
             failure = angle_misses(job, meshed.value)
             if failure.ok:
                 return unrefined.mesh, unrefined.stats()
+    # The tilt variant's bound is checked after smoothing, and a halving often brings a band's
+    # last quads into it; the paper variant's misses in bands are the kinked shorelines' and
+    # the input's own (a whole band's halving did not halve them): its band meshes stand.
+    misses = partial(angle_misses, job) if job.settings.quality == "tilt" else None
+    if job.settings.refinement == "bands":
+        if unrefined is not None and misses is None:
+            return unrefined.mesh, unrefined.stats()
+        refined = mesh_by_bands(job, first, failure, misses=misses, start=unrefined)
+        return refined.mesh, refined.stats()
     refined = mesh_by_zones(job, first, failure, unrefined)
     if refined is None:
-        refined = mesh_by_bands(job, first, failure)
+        refined = mesh_by_bands(job, first, failure, misses=misses)
     return refined.mesh, refined.stats()
 
 

@@ -23,11 +23,17 @@ MIN_CORNER_CLEARANCE_AT_KEPT = 0.03
 KEPT_ZONE = 1.0
 
 #: A chord (the straight replacement of the curve inside a cell) may deviate from the curve by at
-#: most this (× s). Beyond it the cell is too coarse for the curve's curvature and is refined.
-#: A smooth arc of radius R and chord c deviates by c²/8R, so with chords up to √2·s this admits
-#: R ≥ s; a kink just below the default sharp angle (30°) deviates by up to ~0.23 s, which must
-#: pass, since refining cannot shrink a kink's deviation relative to the cell.
-MAX_CHORD_DEVIATION = 0.25
+#: most this (× s); beyond it the cell is refined there. Detail smaller than a cell is carried
+#: by chords whose ends and midpoints lie on the curve (docs/design.md section 5c), so this
+#: only refines where the curve leaves its chord by most of a cell: a bulge at the cell's own
+#: scale. It must admit a dropped excursion (``MAX_DROPPED_EXCURSION``) and a kink just below
+#: the sharp angle. A smooth arc of radius R and chord c deviates by c²/8R, so with chords up to
+#: √2·s this admits R ≥ s/3; arcs of R ≥ 2 s, the angle guarantee's precondition, deviate by at
+#: most s/8 and never refine for it. The angles themselves are held by the angle check
+#: (``zones.angle_misses``), in zones, not by this one. (It was s/4: on a scanned shoreline,
+#: cornery at every scale, something deviates by a quarter cell at every size, and whole
+#: shorelines refined 4-8 times below the size asked.)
+MAX_CHORD_DEVIATION = 0.75
 
 #: A sharp (kept) curve vertex must be at least this far (× s) from the sides of its cell, or the
 #: polygons around it become slivers; closer means refine.
@@ -35,8 +41,11 @@ MIN_KEPT_CLEARANCE = 0.1
 
 #: A curve excursion that leaves a cell and comes back through the same side is dropped (the
 #: curve is replaced by its chord in the other cell) when it is shallower than this (× s); a
-#: deeper excursion is resolved by refinement.
-MAX_DROPPED_EXCURSION = 0.05
+#: deeper excursion is resolved by refinement. Half a cell: a bay or headland that deep across
+#: a cell side is detail below the cell, carried by the chord that replaces it (it was 0.05 s,
+#: and shorelines refined four times for it). Another curve that enters the excursion's pocket
+#: crosses that chord, which the chord check refines (``chords.py``, ``CLOSE_CURVES``).
+MAX_DROPPED_EXCURSION = 0.5
 
 #: Input coordinates are rounded to multiples of this (× domain extent): far below any cell
 #: size, and it makes a vertex a hair's breadth off another curve (1e-300 away) lie on it, so

@@ -44,7 +44,7 @@ import shapely
 
 from . import tolerances as tol
 from .assemble import Refined, finish
-from .bands import bands_of
+from .bands import STALE_ROUNDS, bands_of
 from .conflicts import Attempt, Conflict, Reason
 from .curves import Curves
 from .geometry import corner_angles
@@ -67,11 +67,6 @@ LOCAL_ROUNDS = 12
 
 #: A zone whose border does not work out somewhere grows this many coarse cells outwards there.
 WIDEN_RING = 2
-
-#: Refining for quads outside the angle bound stops after this many rounds in a row that leave
-#: no fewer of them (a halving can add a few misses on the way to removing them: 8 -> 10 -> 0
-#: on a hole near its outline with tilt).
-STALE_ROUNDS = 2
 
 #: The conflicts that refinement zones handle, in both quality variants: two curve pieces close
 #: together (a narrow neck, a thin strip, a hole near its outline), loops smaller than a cell,
@@ -301,8 +296,6 @@ def mesh_by_zones(
     answer, never a refusal. Refining for misses goes on until ``STALE_ROUNDS`` rounds in a row
     leave no fewer of them (a miss that halvings do not remove is not the cells' size: two
     curves meeting at a small angle just outside a kept vertex's block, say)."""
-    if job.settings.refinement == "bands":
-        return best
     if not all(c.reason in ZONE_REASONS for c in failure.conflicts):
         return best or _use_bands(f"{failure.reason} (not a place zones refine)")
     misses = len(failure.places()) if best is not None else math.inf

@@ -17,7 +17,7 @@ from core import cli as cli_module
 from core.cli import main
 from core.geometry import components
 from core.mesh import TEMPLATE
-from core.quality import corner_angles
+from core.quality import boundary_size, corner_angles
 
 from .conftest import SAMPLES, sample_path
 from .invariants import assert_valid_mesh
@@ -136,9 +136,11 @@ def test_svg_reader_applies_transforms_and_flips_y(tmp_path):
 def test_real_svg_icon_meshes(quality):
     """matplotlib's home icon, read through svgelements: two separate outlines (the house and
     its roof). The mesh keeps every invariant (area, curves carried, conforming), has a region
-    for each, bounded by exactly two loops; its rounded corners bend tighter than a cell at
-    extent / 30, so the boundary refines once, and its edges are then about half the finest
-    size; its template cells are within [45°, 135°]."""
+    for each, bounded by exactly two loops. Its rounded corners bend tighter than a cell at
+    extent / 30: the paper variant carries them by chords (detail below the cell), the tilt
+    variant refines around them in zones for its angle bound (two halvings at most); either
+    way half of the boundary lies on edges of 0.35-0.65 of the size asked, and the template
+    cells are within [45°, 135°]."""
     d = core.Domain.load(sample_path("home_icon")).validated()
     assert len(d.loops) == 2
     s = d.extent / 30
@@ -148,10 +150,9 @@ def test_real_svg_icon_meshes(quality):
     e = mesh.boundary_edges
     loops = components(e[:, 0], e[:, 1], mesh.n_vertices)[np.unique(e)]
     assert len(np.unique(loops)) == 2
-    assert mesh.stats["refinements"] <= 1
-    finest = mesh.stats["size_finest"]
-    length = np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1)
-    assert 0.3 * finest < np.median(length) < 0.7 * finest
+    assert mesh.stats["refinements"] <= 2
+    assert mesh.stats.get("refinement") != "bands"
+    assert 0.35 <= boundary_size(mesh) / s <= 0.65
     ang = corner_angles(mesh.corners())[mesh.origin == TEMPLATE]
     assert len(ang) and ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9
 

@@ -288,6 +288,26 @@ def test_random_narrow_places_keep_45_135_with_tilt(radius, gap, direction, size
     assert mesh.stats.get("refinement") in (None, "zones")
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_whole_bands_with_tilt_refine_for_its_bound(seed):
+    """Dumbbells (two disks of radius 0.8 joined by a neck 0.4 long and of random width, one
+    loop: bands refine all of it) with whole-band refinement only and quality="tilt": a band
+    mesh, or the
+    unrefined one, that leaves quads outside [45°, 135°] after smoothing refines its band again
+    while each round at least halves them (``bands.mesh_by_bands``), which brings every angle
+    into the bound (before, the neck's corners kept 11°-20° by bands). Seeded draws."""
+    rng = np.random.default_rng(5000 + seed)
+    width, size = rng.uniform(0.004, 0.06), float(rng.choice([0.1, 0.07]))
+    disks = [shapely.Point(x, 0).buffer(0.8, 64) for x in (-1.0, 1.0)]
+    neck = shapely.box(-1.0, -width / 2, 1.0, width / 2)
+    outline = np.asarray(shapely.union_all([*disks, neck]).exterior.coords)[:-1]
+    domain = core.Domain(curves=[outline]).validated()
+    mesh = core.quad_mesh(domain, size=size, quality="tilt", refinement="bands")
+    assert_valid_mesh(mesh, domain)
+    ang = corner_angles(mesh.corners())
+    assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9, (width, ang.min(), ang.max())
+
+
 def _cut_quads_out_of_bound(mesh) -> int:
     """Cut and transition quads outside the cut-corner bound (the domains here have no sharp
     corner, so this is every such quad the paper variant answers for)."""
