@@ -102,7 +102,9 @@ def test_summary_and_report_on_a_tilt_mesh(capsys, tmp_path):
     assert "min angle: 45 / " in out and "[45, 90]: 100.0%" in out
 
 
-@pytest.mark.parametrize("name, quality", [("star", "paper"), ("lake", "tilt"), ("text", "paper")])
+@pytest.mark.parametrize(
+    "name, quality", [("star", "paper"), ("countries", "tilt"), ("text", "paper")]
+)
 def test_the_report_says_where_the_worst_angle_is(name, quality, capsys, tmp_path):
     """--report names the angle farthest from 90° (smallest or largest), the quad it is in
     (its centre lies inside that quad, whose angles include it) and the stage that made it."""

@@ -83,7 +83,12 @@ def _largest_width(mesh: core.QuadMesh) -> float:
     return float((c.max(axis=1) - c.min(axis=1)).max())
 
 
-RANDOM = [c for c in identity_cases() if c.name.startswith("random/")][:10]
+#: Ten seeded random domains of the identity record, one of each kind and more; the polygon
+#: arrangement 1001, which zones refine twelve rounds deep (10 s a mesh), is left to the
+#: identity test: three sizes of it here took a tenth of the core suite's time.
+RANDOM = [
+    c for c in identity_cases() if c.name.startswith("random/") and c.name != "random/1001/polygons"
+][:10]
 
 
 @pytest.mark.parametrize("factor", [1, 2, 3])
