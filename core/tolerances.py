@@ -32,7 +32,7 @@ KEPT_ZONE = 1.0
 #: most s/8 and never refine for it. The angles themselves are held by the angle check
 #: (``zones.angle_misses``), in zones, not by this one. (It was s/4: on a scanned shoreline,
 #: cornery at every scale, something deviates by a quarter cell at every size, and whole
-#: shorelines refined 4-8 times below the size asked.)
+#: shorelines refined four to eight halvings below the size asked.)
 MAX_CHORD_DEVIATION = 0.75
 
 #: A sharp (kept) curve vertex must be at least this far (× s) from the sides of its cell, or the

@@ -292,10 +292,10 @@ def test_random_narrow_places_keep_45_135_with_tilt(radius, gap, direction, size
 def test_whole_bands_with_tilt_refine_for_its_bound(seed):
     """Dumbbells (two disks of radius 0.8 joined by a neck 0.4 long and of random width, one
     loop: bands refine all of it) with whole-band refinement only and quality="tilt": a band
-    mesh, or the
-    unrefined one, that leaves quads outside [45°, 135°] after smoothing refines its band again
-    while each round at least halves them (``bands.mesh_by_bands``), which brings every angle
-    into the bound (before, the neck's corners kept 11°-20° by bands). Seeded draws."""
+    mesh, or the unrefined one, that leaves quads outside [45°, 135°] after smoothing refines
+    its band again while each round at least halves them (``bands.mesh_by_bands``), which
+    brings every angle into the bound (before, the neck's corners kept 11°-20° by bands; 5 of
+    these 8 seeded draws fail without the rule)."""
     rng = np.random.default_rng(5000 + seed)
     width, size = rng.uniform(0.004, 0.06), float(rng.choice([0.1, 0.07]))
     disks = [shapely.Point(x, 0).buffer(0.8, 64) for x in (-1.0, 1.0)]
