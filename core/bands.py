@@ -107,13 +107,6 @@ class BandScope:
         return np.zeros(0, np.int64), np.zeros((0, 2))
 
 
-#: Refining zones for quads outside the angle bound stops after this many rounds in a row that
-#: leave no fewer of them (a halving can add a few misses on the way to removing them: 8 -> 10
-#: -> 0 on a hole near its outline with tilt). A band round doubles a whole band's quads, so
-#: bands refine for them only while each round at least halves them (``mesh_by_bands``).
-STALE_ROUNDS = 2
-
-
 def mesh_by_bands(
     job: MeshJob,
     first: Attempt | None,

@@ -44,7 +44,7 @@ import shapely
 
 from . import tolerances as tol
 from .assemble import Refined, finish
-from .bands import STALE_ROUNDS, bands_of
+from .bands import bands_of
 from .conflicts import Attempt, Conflict, Reason
 from .curves import Curves
 from .geometry import corner_angles
@@ -67,6 +67,12 @@ LOCAL_ROUNDS = 12
 
 #: A zone whose border does not work out somewhere grows this many coarse cells outwards there.
 WIDEN_RING = 2
+
+#: Refining for quads outside the angle bound stops after this many rounds in a row that leave
+#: no fewer of them (a halving can add a few misses on the way to removing them: 8 -> 10 -> 0
+#: on a hole near its outline with tilt). Bands, whose rounds double a whole band's quads,
+#: refine for them only while each round at least halves them (``bands.mesh_by_bands``).
+STALE_ROUNDS = 2
 
 #: The conflicts that refinement zones handle, in both quality variants: two curve pieces close
 #: together (a narrow neck, a thin strip, a hole near its outline), loops smaller than a cell,
