@@ -124,8 +124,8 @@ def mesh_by_bands(
     the variant's bound, which refine their bands too, softly: refining for them goes on
     while each round at least halves them (a halving that does not is not a matter of size:
     an input corner or crossing below the bound, a shoreline kinked at every scale), and
-    stops where it would pass ``min_size`` or ``max_elements``; the last mesh that halved them
-    is the answer, never a refusal. Without ``misses`` the first finished mesh is. ``start``:
+    stops where it would pass ``min_size``, ``max_elements`` or ``MAX_SOFT_QUADS``; the last
+    mesh that halved them is the answer, never a refusal. Without ``misses`` the first finished mesh is. ``start``:
     the unrefined mesh when ``failure`` is its misses (it is the answer where no round halves
     them)."""
     bands = bands_of(job)
@@ -137,8 +137,9 @@ def mesh_by_bands(
     best, fewest = (None, np.inf) if start is None else (start, len(failure.places()))
     while True:
         if failure is not None:
+            soft = best is not None  # refining for misses: a mesh is in hand
             try:
-                depth = refined_bands(job, depth, failure)
+                depth = refined_bands(job, depth, failure, tol.MAX_SOFT_QUADS if soft else None)
             except (TooManyElementsError, UnresolvedFeatureError):
                 if best is None:
                     raise
@@ -175,9 +176,12 @@ def mesh_by_bands(
         best, fewest, failure = refined, count, left
 
 
-def refined_bands(job: MeshJob, depth: np.ndarray, failure: Attempt) -> np.ndarray:
+def refined_bands(
+    job: MeshJob, depth: np.ndarray, failure: Attempt, soft_limit: int | None = None
+) -> np.ndarray:
     """``depth`` (halvings per item) with the bands that hold the places of ``failure`` one
-    halving deeper; raises when that passes ``min_size`` or ``max_elements``."""
+    halving deeper; raises when that passes ``min_size`` or ``max_elements`` (or, refining
+    for misses, ``soft_limit`` quads)."""
     dom, base, bands = job.dom, job.base, bands_of(job)
     min_size, max_elements = job.settings.min_size, job.settings.max_elements
     reason, where = failure.reason, failure.first_place
@@ -195,6 +199,14 @@ def refined_bands(job: MeshJob, depth: np.ndarray, failure: Attempt) -> np.ndarr
     band = bands.band_of(depth == at_depth, at, tol.BAND_GAP * s)
     deeper = np.where(band, at_depth + 1, depth)
     finer = estimated_quads(dom, base.size, float((bands.length * 2.0**deeper).sum()))
+    if soft_limit is not None and finer > min(soft_limit, max_elements):
+        raise TooManyElementsError(
+            f"refining the curves near ({where[0]:.6g}, {where[1]:.6g}) for the angle bound "
+            f"would give about {finer:,.0f} quads, more than {soft_limit:,}",
+            finer,
+            soft_limit,
+            where=where,
+        )
     if finer > max_elements:
         raise TooManyElementsError(
             f"the curves near ({where[0]:.6g}, {where[1]:.6g}) are not resolved at cell size "

@@ -234,6 +234,15 @@ TILT_CELL_MIN = 45.0
 #: larger gap would merge bands that can keep their own sizes (docs/design.md section 6b).
 BAND_GAP = 4.0
 
+#: Refining whole bands for the quads outside the angle bound (``bands.mesh_by_bands`` with
+#: ``misses``) is soft: it stops before a round whose mesh would pass this many quads. Each such
+#: round halves a whole band, doubling its quads, to learn whether the misses halve; on a real
+#: shoreline (Skye at extent/80 with tilt: a 565,754-quad band, 63 misses, 59 after the halving)
+#: that probe took 70 s for nothing, while the glyph meshes whose misses it removes stay below
+#: 70,000 quads. Where the band is larger the misses are left, reported, as issue 16 asks of a
+#: kinked shoreline; zones, which refine where the misses are, are not limited by it.
+MAX_SOFT_QUADS = 250_000
+
 #: A refinement zone (the cells around an unresolved place, docs/design.md section 6) that
 #: would cover more than this share of its band's cells at that size refines the whole band
 #: instead: a zone's borders cost subdivided rings and templated quads, which only pay off where

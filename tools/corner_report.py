@@ -15,7 +15,6 @@ family, seed and size, and prints how many keep the variant's bound and each one
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import sys
 import time
@@ -27,14 +26,18 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import core  # noqa: E402
+from core import tolerances as tol  # noqa: E402
 from core.mesh import ORIGIN_NAMES  # noqa: E402
 from core.quality import corner_angles  # noqa: E402
 from tests.core.corpus import FAMILIES, SIZES, boundary_offsets, cases  # noqa: E402
 
-BOUNDS = {
-    "tilt": (45.0, 135.0),
-    "paper": (math.degrees(math.atan(0.5)), 180 - math.degrees(math.atan(0.5))),
-}
+QUALITIES = ("paper", "tilt")
+
+
+def bounds(quality: str) -> tuple[float, float]:
+    """The variant's angle bound at the default δ: (lowest, highest) degrees."""
+    lo = tol.variant_bound(quality, tol.DELTA)
+    return lo, 180.0 - lo
 
 
 def measure(case, frac: float, quality: str) -> dict:
@@ -48,7 +51,7 @@ def measure(case, frac: float, quality: str) -> dict:
         return {"error": f"{type(exc).__name__}: {str(exc)[:90]}"}
     took = time.perf_counter() - t
     ang = corner_angles(mesh.corners())
-    lo, hi = BOUNDS[quality]
+    lo, hi = bounds(quality)
     out_of_bound = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
     off = boundary_offsets(mesh, valid)
     e = mesh.boundary_edges
@@ -74,7 +77,7 @@ def report(family: str, count: int) -> None:
     rows = {"paper": [], "tilt": []}
     for case in cases(family, count):
         for frac in SIZES:
-            for quality in ("paper", "tilt"):
+            for quality in QUALITIES:
                 rows[quality].append((case.name, frac, measure(case, frac, quality)))
     print(f"\n### {family}\n")
     print(
@@ -115,7 +118,7 @@ def random_draws(n: int, seed: int, quality: str) -> None:
 
     rng = random.Random(seed)
     families = [f for f in FAMILIES if f != "glyphs"]
-    lo, hi = BOUNDS[quality]
+    lo, hi = bounds(quality)
     within, t = 0, time.perf_counter()
     for _ in range(n):
         family, case_seed, frac = rng.choice(families), rng.randint(0, 100_000), rng.choice(SIZES)
@@ -141,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--families", nargs="*", default=list(FAMILIES))
     ap.add_argument("--draws", type=int, default=0, help="instead: this many random draws")
     ap.add_argument("--seed", type=int, default=7, help="the random draws' seed")
-    ap.add_argument("--quality", default="paper", choices=sorted(BOUNDS), help="for --draws")
+    ap.add_argument("--quality", default="paper", choices=QUALITIES, help="for --draws")
     args = ap.parse_args(argv)
     if args.draws:
         random_draws(args.draws, args.seed, args.quality)

@@ -296,16 +296,41 @@ def test_whole_bands_with_tilt_refine_for_its_bound(seed):
     its band again while each round at least halves them (``bands.mesh_by_bands``), which
     brings every angle into the bound (before, the neck's corners kept 11°-20° by bands; 5 of
     these 8 seeded draws fail without the rule)."""
+    domain, width, size = _dumbbell(seed)
+    mesh = core.quad_mesh(domain, size=size, quality="tilt", refinement="bands")
+    assert_valid_mesh(mesh, domain)
+    ang = corner_angles(mesh.corners())
+    assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9, (width, ang.min(), ang.max())
+
+
+def _dumbbell(seed: int):
+    """Two disks of radius 0.8 joined by a neck 0.4 long of random width (one loop), and a
+    size: ``(domain, width, size)``."""
     rng = np.random.default_rng(5000 + seed)
     width, size = rng.uniform(0.004, 0.06), float(rng.choice([0.1, 0.07]))
     disks = [shapely.Point(x, 0).buffer(0.8, 64) for x in (-1.0, 1.0)]
     neck = shapely.box(-1.0, -width / 2, 1.0, width / 2)
     outline = np.asarray(shapely.union_all([*disks, neck]).exterior.coords)[:-1]
-    domain = core.Domain(curves=[outline]).validated()
-    mesh = core.quad_mesh(domain, size=size, quality="tilt", refinement="bands")
-    assert_valid_mesh(mesh, domain)
-    ang = corner_angles(mesh.corners())
-    assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9, (width, ang.min(), ang.max())
+    return core.Domain(curves=[outline]).validated(), width, size
+
+
+def test_band_rounds_for_misses_stop_at_the_soft_limit(monkeypatch):
+    """Refining whole bands for the tilt's misses is soft (``tol.MAX_SOFT_QUADS``): with the
+    limit at 0 no such round is taken, and each of the seeded dumbbells above gives the band
+    mesh its conflicts need — valid, never a refusal, with no more quads or halvings than
+    without the limit, and fewer on the draws whose misses refined it (5 of the 8)."""
+    meshes = []
+    for seed in range(8):
+        domain, _width, size = _dumbbell(seed)
+        free = core.quad_mesh(domain, size=size, quality="tilt", refinement="bands")
+        with monkeypatch.context() as patch:
+            patch.setattr(tol, "MAX_SOFT_QUADS", 0)
+            held = core.quad_mesh(domain, size=size, quality="tilt", refinement="bands")
+        assert_valid_mesh(held, domain)
+        assert held.n_quads <= free.n_quads
+        assert held.stats["refinements"] <= free.stats["refinements"]
+        meshes.append((held.n_quads, free.n_quads))
+    assert sum(held < free for held, free in meshes) >= 1, meshes
 
 
 def _cut_quads_out_of_bound(mesh) -> int:
