@@ -165,11 +165,16 @@ def repel(
         new[fix] = best
         required = np.full(len(fix), clearance)
         if kept is not None and len(kept):
+            # Near a kept vertex before or after its move: the best move out of an acute
+            # corner goes away from its apex, and may leave the zone it started in (a corner
+            # one cell from a 10° tip, on its axis, went on refining at every size).
             ftree = shapely.STRtree(shapely.points(kept))
             _, fd = ftree.query_nearest(
-                shapely.points(best), return_distance=True, all_matches=False
+                shapely.points(np.concatenate([xy[fix], best])),
+                return_distance=True,
+                all_matches=False,
             )
-            near_kept = fd <= tol.KEPT_ZONE * size
+            near_kept = np.minimum(fd[: len(fix)], fd[len(fix) :]) <= tol.KEPT_ZONE * size
             required[near_kept] = tol.MIN_CORNER_CLEARANCE_AT_KEPT * size
         bad[fix] = best_clear < required
     changed = np.any(new != xy, axis=1)

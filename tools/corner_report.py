@@ -4,9 +4,10 @@ Meshes the corpus of ``tests/core/corpus.py`` (glyphs of seven fonts, random pol
 every corner at or above 45°, stars, L/T/U shapes with and without fillets, outlines crossing at
 45°–90°) at its three sizes in both quality variants, and prints per family and variant: how
 many meshed, the angle range and the worst case, the share of quads outside the variant's bound
-([45°, 135°] for tilt, [26.57°, 153.43°] for paper), how many boundary vertices lie off the input
-curves (more than 1e-9 of the extent) and how far at most (× s), how much of the boundary is
-refined, and the median time. These are the numbers issue 15 moves.
+([45°, 135°] for tilt, [26.57°, 153.43°] for paper; an input corner below the bound that
+keeps its own angle, issue 15's rule, is listed instead), how many boundary vertices lie off
+the input curves (more than 1e-9 of the extent) and how far at most (× s), how much of the
+boundary is refined, and the median time. These are the numbers issue 15 moves.
 
 ``--draws N [--seed S] [--quality paper|tilt]`` instead meshes N random draws of a generated
 family, seed and size, and prints how many keep the variant's bound and each one that does not.
@@ -29,7 +30,13 @@ import core  # noqa: E402
 from core import tolerances as tol  # noqa: E402
 from core.mesh import ORIGIN_NAMES  # noqa: E402
 from core.quality import corner_angles  # noqa: E402
-from tests.core.corpus import FAMILIES, SIZES, boundary_offsets, cases  # noqa: E402
+from tests.core.corpus import (  # noqa: E402
+    FAMILIES,
+    SIZES,
+    boundary_offsets,
+    cases,
+    own_corner_angles,
+)
 
 QUALITIES = ("paper", "tilt")
 
@@ -50,8 +57,11 @@ def measure(case, frac: float, quality: str) -> dict:
     except core.QuadMeshError as exc:
         return {"error": f"{type(exc).__name__}: {str(exc)[:90]}"}
     took = time.perf_counter() - t
-    ang = corner_angles(mesh.corners())
     lo, hi = bounds(quality)
+    # An input corner below the bound keeps its own angle (issue 15): not a miss.
+    own = own_corner_angles(mesh, valid, lo - 1e-9)
+    measured = corner_angles(mesh.corners())
+    ang = np.where(own, lo, measured)
     out_of_bound = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
     off = boundary_offsets(mesh, valid)
     e = mesh.boundary_edges
@@ -61,9 +71,11 @@ def measure(case, frac: float, quality: str) -> dict:
     worst = int(np.argmin(ang.min(axis=1)))
     return {
         "quads": mesh.n_quads,
+        "own": sorted(set(np.round(measured[own], 1).tolist())),
         "min": float(ang.min()),
         "max": float(ang.max()),
         "out": float(out_of_bound.mean()),
+        "n_out": int(out_of_bound.sum()),
         "worst_by": ORIGIN_NAMES[int(mesh.origin[worst])],
         "off": int((off > 1e-9 * valid.extent).sum()),
         "on": len(off),
@@ -82,18 +94,23 @@ def report(family: str, count: int) -> None:
     print(f"\n### {family}\n")
     print(
         "| variant | meshed | θ range | worst (case, size, made by) | quads out of bound "
-        "| boundary vertices off the curves (max × s) | median boundary edge / s | median time |"
+        "| input corners below it, kept at their angle | boundary vertices off the curves "
+        "(max × s) | median boundary edge / s | median time |"
     )
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for quality, got in rows.items():
         ok = [(n, f, r) for n, f, r in got if "error" not in r]
         if not ok:
-            print(f"| {quality} | 0 of {len(got)} | | | | | | |")
+            print(f"| {quality} | 0 of {len(got)} | | | | | | | |")
             continue
         lo = min(ok, key=lambda x: x[2]["min"])
         hi_ = max(r["max"] for _, _, r in ok)
         quads = sum(r["quads"] for _, _, r in ok)
         out = sum(r["out"] * r["quads"] for _, _, r in ok) / quads
+        n_out = sum(r["n_out"] for _, _, r in ok)
+        in_meshes = sum(r["n_out"] > 0 for _, _, r in ok)
+        own = sorted({a for _, _, r in ok for a in r["own"]})
+        kept = ", ".join(f"{a:.1f}°" for a in own) if own else "none"
         off = sum(r["off"] for _, _, r in ok)
         on = sum(r["on"] for _, _, r in ok)
         off_max = max(r["off_max"] for _, _, r in ok)
@@ -102,7 +119,8 @@ def report(family: str, count: int) -> None:
         worst = f"{lo[2]['min']:.1f}° ({lo[0]}, s = extent/{round(1 / lo[1])}, {lo[2]['worst_by']})"
         print(
             f"| {quality} | {len(ok)} of {len(got)} | {lo[2]['min']:.1f}°–{hi_:.1f}° | {worst} "
-            f"| {100 * out:.2f} % | {off} of {on} ({off_max:.3f}) | {edge:.2f} | {secs:.3f} s |"
+            f"| {100 * out:.2f} % ({n_out} in {in_meshes} meshes) | {kept} "
+            f"| {off} of {on} ({off_max:.3f}) | {edge:.2f} | {secs:.3f} s |"
         )
     for quality, got in rows.items():
         for name, frac, r in got:

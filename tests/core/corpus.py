@@ -23,6 +23,7 @@ import numpy as np
 import shapely
 
 import core
+from core.quality import corner_angles
 
 #: The fonts matplotlib ships: sans, serif and mono, regular, bold and oblique, and a second
 #: family (STIX) drawn by another foundry.
@@ -160,6 +161,33 @@ def min_corner(domain: core.ValidDomain) -> float:
     """The smallest angle (degrees) a loop vertex of ``domain`` makes inside its meshed face
     (the loops are oriented with their inside on the left)."""
     return float(min(interior_angles(loop).min() for loop in domain.loops))
+
+
+def own_corner_angles(mesh: core.QuadMesh, domain: core.ValidDomain, below: float) -> np.ndarray:
+    """``(F, 4) bool``: the quad angles that are an input corner's own, below ``below``
+    degrees: the quad's vertex is a corner of a meshed face of the input (a polyline vertex or a
+    crossing, ``domain.arrangement.regions``) whose angle in that face is below ``below``, and
+    the quad's angle there equals it (issue 15: such a corner keeps one quad angle equal to it)."""
+    corners = []
+    for face in domain.arrangement.regions:
+        face = shapely.geometry.polygon.orient(face, 1.0)  # the face on the left of each ring
+        for ring in (face.exterior, *face.interiors):
+            xy = np.asarray(ring.coords)[:-1]
+            ang = interior_angles(xy)
+            corners += [(p, a) for p, a in zip(xy, ang) if a < below]
+    own = np.zeros((mesh.n_quads, 4), bool)
+    if not corners:
+        return own
+    at = np.array([p for p, _ in corners])
+    angle = np.array([a for _, a in corners])
+    quad_ang = corner_angles(mesh.corners())
+    low = np.argwhere(quad_ang < below)
+    xy = mesh.vertices[mesh.quads[low[:, 0], low[:, 1]]]
+    near = np.linalg.norm(xy[:, None, :] - at[None, :, :], axis=2) <= 1e-9 * domain.extent
+    same = np.abs(quad_ang[low[:, 0], low[:, 1]][:, None] - angle[None, :]) <= 1e-6
+    hit = (near & same).any(axis=1)
+    own[low[hit, 0], low[hit, 1]] = True
+    return own
 
 
 def boundary_offsets(mesh: core.QuadMesh, domain: core.ValidDomain) -> np.ndarray:

@@ -16,7 +16,16 @@ from core import tolerances as tol
 from core.fonts import read_text_curves
 from core.geometry import corner_angles
 
-from .corpus import FAMILIES, FONT_DIR, MIN_CORNER, SIZES, cases, min_corner
+from .corpus import (
+    FAMILIES,
+    FONT_DIR,
+    MIN_CORNER,
+    SIZES,
+    cases,
+    interior_angles,
+    min_corner,
+    own_corner_angles,
+)
 from .invariants import assert_valid_mesh
 
 CASES = [c for family in FAMILIES for c in cases(family, count=4)]
@@ -57,6 +66,53 @@ def test_sharp_corners_keep_the_paper_bound(family, seed, frac, quality):
     valid = case.domain.validated(case.fill)
     mesh = core.quad_mesh(valid, size=frac * valid.extent, quality=quality)
     assert_within_paper_bound(mesh, case.name)
+
+
+@settings(max_examples=24, deadline=None, derandomize=True)
+@given(
+    tip=st.floats(12.0, 44.0),
+    back=st.floats(0.3, 0.8),
+    turn=st.floats(0.0, 2 * np.pi),
+    frac=st.sampled_from([1 / 10, 1 / 30]),
+    quality=st.sampled_from(["paper", "tilt"]),
+)
+def test_a_corner_below_45_keeps_its_own_angle(tip, back, turn, frac, quality):
+    """Kites whose tip is drawn at 12°–44° (issue 15: "a corner below 45° keeps exactly one
+    quad angle equal to it"): each corner below 45° (the tip, and the back of a long narrow
+    kite) has exactly one quad angle at it, equal to its own, and, with the paper variant,
+    every other angle is within [26.57°, 153.43°]. Not claimed: with tilt, the other angles
+    next to tips below about 20° reach 33°; below 12°, 9 of 80 draws fail (a tip on a lattice
+    corner is refused, or 15°–165° next to it). Before, a tip below 14° on a grid line (the
+    kite along an axis) was refused at every size: the corner a cell from it moved out of the
+    apex's zone and was then held to the full clearance (``repel.repel``)."""
+    h = np.tan(np.radians(tip / 2))
+    kite = np.array([[0.0, 0.0], [1.0, -h], [1.0 + back, 0.0], [1.0, h]])
+    rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    valid = core.Domain(curves=[kite @ rot.T]).validated()
+    mesh = core.quad_mesh(valid, size=frac * valid.extent, quality=quality)
+    assert_valid_mesh(mesh, valid)
+    own = own_corner_angles(mesh, valid, 45.0 - 1e-9)
+    acute = int((interior_angles(valid.loops[0]) < 45.0 - 1e-9).sum())  # the tip, maybe the back
+    assert own.sum() == acute, (tip, back, int(own.sum()), acute)
+    angles = corner_angles(mesh.corners())
+    if quality == "paper":
+        others = angles[~own]
+        assert others.min() >= PAPER_BOUND - 1e-9, (tip, others.min())
+        assert others.max() <= 180.0 - PAPER_BOUND + 1e-9, (tip, others.max())
+
+
+@pytest.mark.parametrize("tip", [10.0, 11.0])
+def test_a_narrow_tip_along_a_grid_line_meshes(tip):
+    """A kite along the x axis with a tip below 2·asin(0.12) ≈ 13.8°: the lattice corner one
+    cell from the tip, on its axis, moves away from the apex to get clearance and so leaves the
+    apex's zone; it keeps the apex's smaller clearance (``repel.repel``) instead of being
+    refused after refining at every size."""
+    h = np.tan(np.radians(tip / 2))
+    kite = np.array([[0.0, 0.0], [1.0, -h], [1.5, 0.0], [1.0, h]])
+    valid = core.Domain(curves=[kite]).validated()
+    mesh = core.quad_mesh(valid, size=0.1 * valid.extent)
+    assert_valid_mesh(mesh, valid)
+    assert own_corner_angles(mesh, valid, 45.0 - 1e-9).sum() >= 1
 
 
 def test_a_crossing_next_to_a_kept_corner_keeps_the_paper_bound():
