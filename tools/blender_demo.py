@@ -27,6 +27,9 @@ try:  # run as a script (make demo): its folder is on the path
     from build_extension import install_built  # noqa: E402
 except ImportError:  # imported by the Blender tests
     from tools.build_extension import install_built  # noqa: E402
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+from tests.blender.helpers import quad_angles_and_area  # noqa: E402  (what a user sees)
 
 
 def flower_curve():
@@ -95,13 +98,14 @@ def main() -> int:
     for k, ob in enumerate(made):
         q = quads_of(ob)
         sizes = {len(p.vertices) for p in ob.data.polygons}
-        quality = np.empty(len(ob.data.polygons), np.float32)
-        ob.data.attributes["quadmesh_quality"].data.foreach_get("value", quality)
         colour = ["#9ec7ea", "#f9cc8c", "#b3e0a6"][k % 3]
         ax.add_collection(PolyCollection(q, facecolors=colour, edgecolors="k", linewidths=0.2))
+        angles, _ = quad_angles_and_area(ob)  # as Blender holds the mesh (32-bit floats)
         print(
             f"{ob.name}: {len(ob.data.polygons)} faces (sides {sorted(sizes)}), "
-            f"min angle {quality.min():.1f}°"
+            f"angles {angles.min():.2f}°–{angles.max():.2f}°, "
+            f"{int(((angles < 44.99) | (angles > 135.01)).any(axis=1).sum())} faces outside "
+            "[45°, 135°] (± 0.01° for 32-bit floats)"
         )
     ax.set_aspect("equal")
     ax.autoscale_view()

@@ -88,12 +88,17 @@ def test_bezier_circle(scene):
     assert after == before, "the input changed"
 
 
-def test_text_with_holes(scene):
+@pytest.mark.parametrize(
+    "body, size",
+    [("QuadMesh&8", 0.1), ("QuadMesh", 0.05)],  # the second is make demo's text and size
+    ids=["counters", "demo"],
+)
+def test_text_with_holes(scene, body, size):
     bpy.ops.object.text_add()
     text = bpy.context.active_object
-    text.data.body = "QuadMesh&8"
-    mesh, q = expected(text, 0.1)
-    assert fill(size=0.1) == {"FINISHED"}
+    text.data.body = body
+    mesh, q = expected(text, size)
+    assert fill(size=size) == {"FINISHED"}
     new = bpy.context.active_object
     ang, area = quad_angles_and_area(new)
     assert len(new.data.polygons) == mesh.n_quads > 1000
