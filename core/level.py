@@ -357,6 +357,7 @@ def _repelled(job: MeshJob, grid: Grid, part: LevelPart, corners: _Corners, guid
         guides=guides,
         kept=corners.kept_xy,
         tips=part.tips,
+        on_curve=tol.ON_CURVE_OF_EXTENT * job.dom.extent,
     )
     kept = part.kept
     if len(corners.kept_xy):

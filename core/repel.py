@@ -90,6 +90,7 @@ def repel(
     guides: Guides | None = None,
     kept: np.ndarray | None = None,
     tips: np.ndarray | None = None,
+    on_curve: float = 0.0,
 ) -> Repelled:
     """Repel the candidate corners ``xy (k, 2)`` (lattice ``keys (k,)``) from the segments.
 
@@ -103,7 +104,9 @@ def repel(
     curves: a corner within its guides' reach (per axis) of one moves by them alone, behind the
     tip, where the curve's own repelling would push it across the guide (a corner on the
     curve's last segment goes to the curve's right, a guide sends it away from the curve).
-    Returns only the corners that moved.
+    ``on_curve``: a corner this close to a curve (at least ``ON_CURVE`` × s) started on it, and
+    may leave it to either side (and ``KEPT_ZONE`` reaches that much further). Returns only the
+    corners that moved.
     """
     d = delta * size
     pi, sj = points_near_segments(tree, xy, d * (1.0 + 1e-9))
@@ -142,7 +145,7 @@ def repel(
     # Verify; where a corner is pushed both ways or still too close (in a narrow gap, inside an
     # acute corner of the curve), take the best of a few bounded moves instead.
     clearance = tol.MIN_CORNER_CLEARANCE * size
-    started_on = _on_curve(tree, xy, tol.ON_CURVE * size)
+    started_on = _on_curve(tree, xy, max(tol.ON_CURVE * size, on_curve))
     # A corner moved round a hanging curve's tip may pass over the curve's end: that changes no
     # side of any region (the same region is on both sides of the curve).
     behind_tip = np.zeros(len(xy), bool)
@@ -167,14 +170,17 @@ def repel(
         if kept is not None and len(kept):
             # Near a kept vertex before or after its move: the best move out of an acute
             # corner goes away from its apex, and may leave the zone it started in (a corner
-            # one cell from a 10° tip, on its axis, went on refining at every size).
+            # one cell from a 10° tip, on its axis, went on refining at every size); the zone
+            # reaches ``on_curve`` further, the rounding of a tip on a lattice corner.
             ftree = shapely.STRtree(shapely.points(kept))
             _, fd = ftree.query_nearest(
                 shapely.points(np.concatenate([xy[fix], best])),
                 return_distance=True,
                 all_matches=False,
             )
-            near_kept = np.minimum(fd[: len(fix)], fd[len(fix) :]) <= tol.KEPT_ZONE * size
+            near_kept = (
+                np.minimum(fd[: len(fix)], fd[len(fix) :]) <= tol.KEPT_ZONE * size + on_curve
+            )
             required[near_kept] = tol.MIN_CORNER_CLEARANCE_AT_KEPT * size
         bad[fix] = best_clear < required
     changed = np.any(new != xy, axis=1)

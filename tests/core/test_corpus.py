@@ -81,8 +81,8 @@ def test_a_corner_below_45_keeps_its_own_angle(tip, back, turn, frac, quality):
     quad angle equal to it"): each corner below 45° (the tip, and the back of a long narrow
     kite) has exactly one quad angle at it, equal to its own, and, with the paper variant,
     every other angle is within [26.57°, 153.43°]. Not claimed: with tilt, the other angles
-    next to tips below about 20° reach 33°; below 12°, 9 of 80 draws fail (a tip on a lattice
-    corner is refused, or 15°–165° next to it). Before, a tip below 14° on a grid line (the
+    next to tips below about 20° reach 33°; below 12°, 3 of 80 draws leave 25.9°–154.1° next
+    to the tip. Before, a tip below 14° on a grid line (the
     kite along an axis) was refused at every size: the corner a cell from it moved out of the
     apex's zone and was then held to the full clearance (``repel.repel``)."""
     h = np.tan(np.radians(tip / 2))
@@ -101,16 +101,21 @@ def test_a_corner_below_45_keeps_its_own_angle(tip, back, turn, frac, quality):
         assert others.max() <= 180.0 - PAPER_BOUND + 1e-9, (tip, others.max())
 
 
-@pytest.mark.parametrize("tip", [10.0, 11.0])
-def test_a_narrow_tip_along_a_grid_line_meshes(tip):
+@pytest.mark.parametrize(
+    "tip, back, frac", [(10.0, 0.5, 1 / 10), (11.0, 0.5, 1 / 10), (10.5, 0.56, 1 / 30)]
+)
+def test_a_narrow_tip_along_a_grid_line_meshes(tip, back, frac):
     """A kite along the x axis with a tip below 2·asin(0.12) ≈ 13.8°: the lattice corner one
     cell from the tip, on its axis, moves away from the apex to get clearance and so leaves the
     apex's zone; it keeps the apex's smaller clearance (``repel.repel``) instead of being
-    refused after refining at every size."""
+    refused after refining at every size. With the third kite the tip falls on a lattice corner
+    (7.8e-10 away after rounding): that corner counts as on the curve (``ON_CURVE_OF_EXTENT``)
+    and leaves past the apex, where before it had to stay inside a wedge too narrow for any
+    move to clear."""
     h = np.tan(np.radians(tip / 2))
-    kite = np.array([[0.0, 0.0], [1.0, -h], [1.5, 0.0], [1.0, h]])
+    kite = np.array([[0.0, 0.0], [1.0, -h], [1.0 + back, 0.0], [1.0, h]])
     valid = core.Domain(curves=[kite]).validated()
-    mesh = core.quad_mesh(valid, size=0.1 * valid.extent)
+    mesh = core.quad_mesh(valid, size=frac * valid.extent)
     assert_valid_mesh(mesh, valid)
     assert own_corner_angles(mesh, valid, 45.0 - 1e-9).sum() >= 1
 
