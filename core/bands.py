@@ -125,9 +125,9 @@ def mesh_by_bands(
     while each round at least halves them (a halving that does not is not a matter of size:
     an input corner or crossing below the bound, a shoreline kinked at every scale), and
     stops where it would pass ``min_size``, ``max_elements`` or ``MAX_SOFT_QUADS``; the last
-    mesh that halved them is the answer, never a refusal. Without ``misses`` the first finished mesh is. ``start``:
-    the unrefined mesh when ``failure`` is its misses (it is the answer where no round halves
-    them)."""
+    mesh that halved them is the answer, never a refusal. Without ``misses`` the first finished
+    mesh is. ``start``: the unrefined mesh when ``failure`` is its misses (it is the answer
+    where no round halves them)."""
     bands = bands_of(job)
     # halvings of the cell size, per chain and point
     depth = np.zeros(bands.n, np.int64) if asked is None else np.asarray(asked, np.int64)

@@ -63,12 +63,6 @@ NEARLY_CLOSED = 1e-4
 #: into the curve as a kept vertex instead of being meshed as an isolated point next to it.
 POINT_ON_CURVE = 1e-9
 
-#: ... and a corner closer than this (× domain extent) to a curve started on it whatever the
-#: cell size: 100 steps of ``COORDINATE_GRID``, where input vertices lie, so that a lattice corner
-#: that coincides with an input vertex up to that rounding (a kite's tip on a lattice corner:
-#: 7.8e-10 inside the apex) may leave the curve to its outer side.
-ON_CURVE_OF_EXTENT = 1e-8
-
 #: A loop whose area is below this (× extent²) is degenerate (zero-area).
 MIN_LOOP_AREA = 1e-12
 
