@@ -85,10 +85,7 @@ def test_a_corner_below_45_keeps_its_own_angle(tip, back, turn, frac, quality):
     to the tip. Before, a tip below 14° on a grid line (the
     kite along an axis) was refused at every size: the corner a cell from it moved out of the
     apex's zone and was then held to the full clearance (``repel.repel``)."""
-    h = np.tan(np.radians(tip / 2))
-    kite = np.array([[0.0, 0.0], [1.0, -h], [1.0 + back, 0.0], [1.0, h]])
-    rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
-    valid = core.Domain(curves=[kite @ rot.T]).validated()
+    valid = _kite(tip, back, turn)
     mesh = core.quad_mesh(valid, size=frac * valid.extent, quality=quality)
     assert_valid_mesh(mesh, valid)
     own = own_corner_angles(mesh, valid, 45.0 - 1e-9)
@@ -112,12 +109,19 @@ def test_a_narrow_tip_along_a_grid_line_meshes(tip, back, frac):
     (7.8e-10 away after rounding): that corner counts as on the curve (``ON_CURVE_OF_EXTENT``)
     and leaves past the apex, where before it had to stay inside a wedge too narrow for any
     move to clear."""
-    h = np.tan(np.radians(tip / 2))
-    kite = np.array([[0.0, 0.0], [1.0, -h], [1.0 + back, 0.0], [1.0, h]])
-    valid = core.Domain(curves=[kite]).validated()
+    valid = _kite(tip, back)
     mesh = core.quad_mesh(valid, size=frac * valid.extent)
     assert_valid_mesh(mesh, valid)
     assert own_corner_angles(mesh, valid, 45.0 - 1e-9).sum() >= 1
+
+
+def _kite(tip: float, back: float, turn: float = 0.0) -> core.ValidDomain:
+    """A kite with its tip (``tip`` degrees) at the origin, its widest point 1 along its axis
+    and its back ``back`` beyond, turned by ``turn`` radians (0: along the x axis)."""
+    h = np.tan(np.radians(tip / 2))
+    kite = np.array([[0.0, 0.0], [1.0, -h], [1.0 + back, 0.0], [1.0, h]])
+    rot = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    return core.Domain(curves=[kite @ rot.T]).validated()
 
 
 def test_a_crossing_next_to_a_kept_corner_keeps_the_paper_bound():

@@ -10,6 +10,7 @@ curves that needs it (``bands.py``): a circle far from the strip keeps the reque
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 
@@ -297,7 +298,7 @@ def test_whole_bands_with_tilt_refine_for_its_bound(seed):
     brings every angle into the bound (before, the neck's corners kept 11°-20° by bands; 5 of
     these 8 seeded draws fail without the rule)."""
     domain, width, size = _dumbbell(seed)
-    mesh = core.quad_mesh(domain, size=size, quality="tilt", refinement="bands")
+    mesh = _dumbbell_by_bands(seed)
     assert_valid_mesh(mesh, domain)
     ang = corner_angles(mesh.corners())
     assert ang.min() >= 45.0 - 1e-9 and ang.max() <= 135.0 + 1e-9, (width, ang.min(), ang.max())
@@ -314,6 +315,13 @@ def _dumbbell(seed: int):
     return core.Domain(curves=[outline]).validated(), width, size
 
 
+@functools.cache
+def _dumbbell_by_bands(seed: int) -> core.QuadMesh:
+    """The dumbbell of ``seed`` meshed with tilt by bands alone (both tests below read it)."""
+    domain, _width, size = _dumbbell(seed)
+    return core.quad_mesh(domain, size=size, quality="tilt", refinement="bands")
+
+
 def test_band_rounds_for_misses_stop_at_the_soft_limit(monkeypatch):
     """Refining whole bands for the tilt's misses is soft (``tol.MAX_SOFT_QUADS``): with the
     limit at 0 no such round is taken, and each of the seeded dumbbells above gives the band
@@ -322,7 +330,7 @@ def test_band_rounds_for_misses_stop_at_the_soft_limit(monkeypatch):
     meshes = []
     for seed in range(8):
         domain, _width, size = _dumbbell(seed)
-        free = core.quad_mesh(domain, size=size, quality="tilt", refinement="bands")
+        free = _dumbbell_by_bands(seed)
         with monkeypatch.context() as patch:
             patch.setattr(tol, "MAX_SOFT_QUADS", 0)
             held = core.quad_mesh(domain, size=size, quality="tilt", refinement="bands")
