@@ -43,6 +43,7 @@ from .quadtree import Grid
 from .spokes import Spokes, Stars, spokes
 
 if TYPE_CHECKING:
+    from .memo import Memo
     from .zones import CutZone
 
 
@@ -120,6 +121,7 @@ def cut(
     pre: SideCrossings | None = None,
     zone: CutZone | None = None,
     widest_part: float = tol.MAX_KEPT_WEDGE,
+    memo: Memo | None = None,
 ) -> Polygons:
     """Cut the cells ``cells (k, 2)`` near the curves; see the module docstring.
 
@@ -135,7 +137,8 @@ def cut(
     this cut may mesh, which it must subdivide although they are neither cut nor deformed, and
     on which sides the middle is a node of the polygons; with it, curves may leave into another
     depth's cells. ``widest_part`` is the widest angle the variant allows a quad at a kept
-    vertex (``spokes.spokes``).
+    vertex (``spokes.spokes``). ``memo`` remembers the spokes chosen (``spokes.spokes``)
+    across the cuts of one ``quad_mesh`` call.
     """
     s = grid.size
     if pre is None:
@@ -166,7 +169,7 @@ def cut(
     stars = _stars(walked, key, pts, pt_cell, curves)
     crossed = walked.nodes.take(walked.nodes.is_cross)
     n_nodes, n_pts = len(key), len(pts)
-    split = spokes(stars, chords, crossed, pre, n_nodes + n_pts, widest_part)
+    split = spokes(stars, chords, crossed, pre, n_nodes + n_pts, widest_part, memo)
     if not split.ok:
         return Polygons.unresolved(list(split.conflicts))
     return _polygons(pre, walked, key, chords, split.value, pts, curves, region_of, zone)

@@ -19,7 +19,7 @@ cells of a zone. Cutting a depth is:
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Hashable
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, NamedTuple, Protocol
 
@@ -44,6 +44,7 @@ from .keys import (
     unique_cells,
     unpack,
 )
+from .memo import Memo
 from .options import Settings, StageTimer
 from .quadtree import Grid
 from .repel import Repelled, clear_kept, curve_clearance
@@ -56,19 +57,6 @@ if TYPE_CHECKING:
 #: How many times a cut whose chords pass too close to cell corners is retried at the same size,
 #: with those chords added to the repelling geometry, before the size is halved.
 CHORD_RETRIES = 2
-
-
-class Memo:
-    """Results that refinement rounds would otherwise recompute (every round cuts depth 0
-    again), by key; one per ``quad_mesh`` call."""
-
-    def __init__(self):
-        self._values: dict = {}
-
-    def get(self, key: Hashable, compute: Callable[[], object]):
-        if key not in self._values:
-            self._values[key] = compute()
-        return self._values[key]
 
 
 @dataclass(frozen=True)
@@ -185,6 +173,7 @@ class LevelCutter:
             pre,
             part.zone,
             180.0 - tol.variant_bound(job.settings.quality, job.settings.delta),
+            job.memo,
         )
 
     def preview(self, corners: Repelled, since=None):
@@ -218,7 +207,7 @@ def cut_level(job: MeshJob, d: int, scope: Scope) -> Attempt[LevelCut]:
     if job.settings.quality == "tilt":
         pins = (corners.pin_keys, corners.pin_xy)
         polys, moved, centres = tilt_rounds(
-            polys, moved, grid, job.tree, lambda c: cutter.cut(c, kept), pins
+            polys, moved, grid, job.tree, lambda c: cutter.cut(c, kept), pins, job.memo
         )
         job.timer.lap("tilt", 0.45)
     return Attempt.made(LevelCut(d, grid, polys, moved, centres, part.zone))

@@ -36,7 +36,8 @@ from .domain import Domain, ValidDomain, polyline_length
 from .errors import InvalidOptionError
 from .geometry import segment_tree
 from .keys import pack
-from .level import Memo, MeshJob, cut_level
+from .level import MeshJob, cut_level
+from .memo import Memo
 from .mesh import QuadMesh, border_edges_of
 from .options import Settings, StageTimer, estimated_quads, quads_for
 from .sizing import item_depths

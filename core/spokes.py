@@ -35,6 +35,7 @@ from .keys import NONGRID, KeyTable, cell_keys, grid_key
 
 if TYPE_CHECKING:
     from .crossings import SideCrossings
+    from .memo import Memo
     from .nodes import ChainNodes
 
 
@@ -117,6 +118,7 @@ def spokes(
     sides: SideCrossings,
     key_base: int,
     widest_part: float = tol.MAX_KEPT_WEDGE,
+    memo: Memo | None = None,
 ) -> Attempt[Spokes]:
     """The spokes of every star (module docstring). ``crossed`` are the crossings (nodes with
     ``side``, ``t``, ``xy``) and ``sides`` the cut's step 1 (``crossings.SideCrossings``);
@@ -137,7 +139,7 @@ def spokes(
         return Attempt.made(Spokes.none())
     cand = _candidates(np.unique(wedges.star[wide]), stars, chords, crossed, sides)
     wedges = wedges.take(np.flatnonzero(wide))
-    picks, found = _choose_spokes(cand, wedges, stars.xy, widest_part)
+    picks, found = _choose_spokes(cand, wedges, stars.xy, widest_part, memo)
     failed = wedges.star[~found & stars.strict[wedges.star]]
     if len(failed):
         return Attempt.failed(Conflict(Reason.CROWDED_CORNERS, stars.xy[np.unique(failed)]))
@@ -334,7 +336,9 @@ def _clear_of_chords(chords: Chords, ok, start, end, lo, hi, side_spoke) -> np.n
     return ok
 
 
-def _choose_spokes(cand: _Candidates, wedges: _Wedges, star_xy, widest_part, chunk=1024):
+def _choose_spokes(
+    cand: _Candidates, wedges: _Wedges, star_xy, widest_part, memo: Memo | None = None, chunk=1024
+):
     """The best spokes for every wedge: ``(w, 4)`` chosen candidate indices (−1 pad) and
     ``(w,)`` whether a choice exists.
 
@@ -345,19 +349,61 @@ def _choose_spokes(cand: _Candidates, wedges: _Wedges, star_xy, widest_part, chu
     than ``MAX_KEPT_WEDGE`` rules a set out (the convex split would undo it), and so do fewer
     parts than the wedge's width over ``widest_part`` − ``WEDGE_PART_MARGIN``. The best set
     wins, the smaller on a tie. Vectorised over wedges (in chunks, to bound memory) and over
-    the sets.
+    the sets; a wedge the ``memo`` has seen (the same star, chords, cell and candidates: a tilt
+    round that moved no corner of its cell) takes the set chosen then.
     """
     n_w = len(wedges.star)
     picks = np.full((n_w, 4), -1, np.int64)
     found = np.zeros(n_w, bool)
     bare = np.isnan(wedges.start)
-    for group, tables in ((~bare, _COMBOS_WEDGE), (bare, _COMBOS_ALL_ROUND)):
-        for lo in range(0, int(group.sum()), chunk):
-            w = np.flatnonzero(group)[lo : lo + chunk]
-            p, f = _choose_in(cand, wedges.take(w), star_xy, tables, widest_part)
-            picks[w, : p.shape[1]] = p
-            found[w] = f
+    for group, table in ((~bare, _COMBOS_WEDGE), (bare, _COMBOS_ALL_ROUND)):
+        w = np.flatnonzero(group)
+        if len(w) == 0:
+            continue
+        these = wedges.take(w)
+
+        def choose(fresh, these=these, table=table):
+            out = np.empty((len(fresh), 2))
+            for lo in range(0, len(fresh), chunk):
+                part = these.take(fresh[lo : lo + chunk])
+                out[lo : lo + chunk] = _choose_in(cand, part, star_xy, table, widest_part)
+            return out
+
+        if memo is None:
+            chosen = choose(np.arange(len(w)))
+        else:
+            rows = _wedge_rows(cand, these, star_xy)
+            chosen = memo.rows(("spokes", widest_part, len(table)), rows, choose)
+        best = chosen[:, 0].astype(np.int64)
+        first = cand.first[these.star][:, None]
+        picks[w, : table.shape[1]] = np.where(table[best] >= 0, first + table[best], -1)
+        found[w] = chosen[:, 1] > 0
     return picks, found
+
+
+def _wedge_rows(cand: _Candidates, w: _Wedges, star_xy) -> np.ndarray:
+    """``(n, 49)``: what ``_choose_in`` reads of each wedge — the star, the wedge, its cell's
+    corners and its star's (at most eight) candidates, NaN-padded — one float row each."""
+    first, count = cand.first[w.star], cand.last[w.star] - cand.first[w.star]
+    has = np.arange(8)[None, :] < count[:, None]
+    slot = np.where(has, first[:, None] + np.arange(8)[None, :], 0)
+    theta = np.where(has, cand.theta[slot], np.nan)
+    score = np.where(has, cand.score[slot], np.nan)
+    end = np.where(has[..., None], cand.end[slot], np.nan).reshape(len(w.star), 16)
+    return np.column_stack(
+        [
+            star_xy[w.star],
+            w.start,
+            w.width,
+            w.end_a,
+            w.end_b,
+            cand.cell_corners[w.star].reshape(len(w.star), 8),
+            count,
+            theta,
+            score,
+            end,
+        ]
+    )
 
 
 def _combo_table(sizes, n=8):
@@ -379,11 +425,11 @@ _COMBOS_ALL_ROUND = _combo_table((3, 4))
 _ABSENT, _PAD = 1e6, 2e6
 
 
-def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table, widest_part):
+def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table, widest_part) -> np.ndarray:
     """``_choose_spokes`` for wedges ``w`` that all have chords, or all have none, with the
-    candidate sets ``table (m, k)``."""
+    candidate sets ``table (m, k)``: ``(n, 2)``, the best set's row of ``table`` and whether
+    it is a choice (1.0) or none is (0.0)."""
     n = len(w.star)
-    first = cand.first[w.star]
     rays, ray_end, ok, score, used = _candidate_sets(cand, w, table)
     part = rays[:, :, 1:] - rays[:, :, :-1]
     real = part > 1e-9
@@ -400,8 +446,7 @@ def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table, widest_part):
     key = np.round(worst, 6) - 1e-8 * size[None, :]
     best = np.argmax(key, axis=1)
     found = np.isfinite(worst[np.arange(n), best])
-    pick = np.where(used[best], first[:, None] + table[best], -1)
-    return pick, found
+    return np.column_stack([best, found])
 
 
 def _candidate_sets(cand: _Candidates, w: _Wedges, table):

@@ -21,7 +21,7 @@ third of the polygon's, section 3.3.1).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from . import tolerances as tol
 from .cut import Polygons
 from .geometry import cross2
 from .keys import NONGRID, KeyTable
+
+if TYPE_CHECKING:
+    from .memo import Memo
 
 
 class Subdivision(NamedTuple):
@@ -93,21 +96,52 @@ def polygon_centres(
     return _best_centres(average, poly.face, poly.n_faces, v, m1, m0, only=only, bound=bound)
 
 
-def polygon_worst_angles(poly: Polygons) -> tuple[np.ndarray, np.ndarray]:
+def polygon_worst_angles(poly: Polygons, memo: Memo | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per polygon, the worst ``min(θ, 180° − θ)`` (degrees, ``(n_faces,)``) of its quads with
     optimised centres, and those centres ``(n_faces, 2)`` — what
     ``subdivide(poly, optimise=True)`` makes of it. The tilt rounds (``pipeline``) use it to find
-    polygons whose shape, not a crossing, is the trouble, and hand the centres on."""
+    polygons whose shape, not a crossing, is the trouble, and hand the centres on. A polygon
+    the ``memo`` has seen (the same vertices and midpoints: a tilt round moved no corner of it)
+    keeps the centre found then."""
     if len(poly.tail) == 0:
         return np.zeros(0), np.zeros((0, 2))
     v, m1, m0, average = _quad_nodes(poly)
-    centre = _best_centres(average, poly.face, poly.n_faces, v, m1, m0)
-    score = _CentreScore(poly.face, v, m1, m0)
+    if memo is None:
+        return _worst_angles(poly.face, poly.n_faces, v, m1, m0, average)
+
+    def measure(fresh):
+        h = np.flatnonzero(np.isin(poly.face, fresh))
+        face = np.searchsorted(fresh, poly.face[h])
+        worst, centre = _worst_angles(face, len(fresh), v[h], m1[h], m0[h], average[fresh])
+        return np.column_stack([worst, centre])
+
+    rows = _polygon_rows(poly.face, poly.n_faces, v, m1, m0, average)
+    got = memo.rows(("centres", rows.shape[1]), rows, measure)
+    return got[:, 0], got[:, 1:]
+
+
+def _worst_angles(face, n_faces, v, m1, m0, average):
+    """``polygon_worst_angles`` of the half-edges' quads ``[v, m1, c, m0]``."""
+    centre = _best_centres(average, face, n_faces, v, m1, m0)
+    score = _CentreScore(face, v, m1, m0)
     worst_cos, _ = score(centre[score.faces])
-    out = np.zeros(poly.n_faces)
+    out = np.zeros(n_faces)
     out[score.faces] = np.degrees(np.arccos(np.clip(worst_cos, 0.0, 1.0)))
     out[score.faces[worst_cos > 1.0]] = 0.0  # a quad not strictly convex
     return np.minimum(out, 90.0), centre
+
+
+def _polygon_rows(face, n_faces, v, m1, m0, average) -> np.ndarray:
+    """``(n_faces, 6 k + 2)``: each polygon's half-edges' ``v, m1, m0`` in their order (k =
+    the most half-edges of a polygon, at least 8; NaN-padded) and its vertex average — what
+    ``_worst_angles`` reads of it, one float row each."""
+    o = np.argsort(face, kind="stable")
+    count = np.bincount(face, minlength=n_faces)
+    width = max(8, int(count.max()))
+    rank = np.arange(len(o)) - np.repeat(np.cumsum(count) - count, count)
+    rows = np.full((n_faces, width, 6), np.nan)
+    rows[face[o], rank] = np.column_stack([v[o], m1[o], m0[o]])
+    return np.column_stack([rows.reshape(n_faces, 6 * width), average])
 
 
 def polygons_bad_at_a_vertex(poly: Polygons) -> int:

@@ -53,12 +53,13 @@ class Tilted(NamedTuple):
     centres: np.ndarray | None
 
 
-def tilt_rounds(polys, moved, grid, tree, cut_with, pinned) -> Tilted:
+def tilt_rounds(polys, moved, grid, tree, cut_with, pinned, memo=None) -> Tilted:
     """quality="tilt": rounds of tilting (and deepening once the crossings are straight), each
     measured on its own cut; returns the best round's ``(polys, moved, centres)`` (a late move
     may spoil a place that was fine; ``centres`` are its polygons' optimised centres, or None
     where they were not searched). ``cut_with(corners)`` cuts with the corners moved;
-    ``pinned`` are the corners that stay on their isolated points.
+    ``pinned`` are the corners that stay on their isolated points; ``memo`` remembers the
+    polygons' centres across the rounds (``subdivide.polygon_worst_angles``).
 
     The plain cut is scored only when a round does not beat it outright: its quads at polygon
     vertices alone already put a lower bound on its score, without centres. The rounds stop at
@@ -69,6 +70,7 @@ def tilt_rounds(polys, moved, grid, tree, cut_with, pinned) -> Tilted:
     measured = None  # (worst, centres) of ``polys``, once searched
     best = None
     settled = False  # the equal end moves have done what they can
+    held = np.zeros(0, np.int64)  # corners whose moves made a round's cut fail
     for _round in range(tol.TILT_ROUNDS):
         tilted = _tilted(polys, grid, moved, tree, settled)
         if tilted is moved and not settled:
@@ -78,30 +80,32 @@ def tilt_rounds(polys, moved, grid, tree, cut_with, pinned) -> Tilted:
             # The crossings are as straight as they get: deepen the polygons still too flat
             # for their quads to reach 45°.
             if measured is None:
-                measured = polygon_worst_angles(polys)
+                measured = polygon_worst_angles(polys, memo)
             tilted = deepen_moves(
                 polys, measured[0], grid, moved, 45.0, tol.DEEPEN_STEP, tol.TILT_MAX_MOVE, tree
             )
         if tilted is moved:
             break
-        tilted = tilted.pinned(*pinned)
+        tilted = _reverted(tilted.pinned(*pinned), moved, held)
         again = cut_with(tilted)
         for _retry in range(tol.TILT_CONFLICT_RETRIES):
             if not again.conflicts:
                 break
-            # Where the moved corners make the cut fail, those near the failure go back.
-            tilted = _reverted_near(tilted, moved, again.conflicts, grid)
+            # Where the moved corners make the cut fail, those near the failure go back, and
+            # stay back in the later rounds (which would ask for the same moves again).
+            held = np.union1d(held, _corners_near(again.conflicts, grid))
+            tilted = _reverted(tilted, moved, held)
             again = cut_with(tilted)
         if again.conflicts:  # still failing: keep the last good cut
             break
         plain_measured = measured if polys is plain_polys else None
         polys, moved = again, tilted
-        measured = polygon_worst_angles(polys)
+        measured = polygon_worst_angles(polys, memo)
         score = _tilt_score(measured[0])
         if best is None:
             if score[0] >= plain_floor:  # not better for sure: score the plain cut itself
                 if plain_measured is None:
-                    plain_measured = polygon_worst_angles(plain_polys)
+                    plain_measured = polygon_worst_angles(plain_polys, memo)
                 best = (_tilt_score(plain_measured[0]), plain_polys, plain_moved, plain_measured)
             else:
                 best = (score, polys, moved, measured)
@@ -191,18 +195,23 @@ def _tilt_score(worst: np.ndarray) -> tuple:
     return (int(below.sum()), -float(worst.min()) if len(worst) else 0.0)
 
 
-def _reverted_near(tilted, moved, conflicts, grid):
-    """``tilted`` with every corner within ``TILT_CONFLICT_REACH`` cells of a conflict put back
-    where ``moved`` has it (or on the lattice)."""
+def _corners_near(conflicts, grid) -> np.ndarray:
+    """Keys of the corners within ``TILT_CONFLICT_REACH`` cells of the ``conflicts``."""
     where = np.concatenate([c.where for c in conflicts])
     near = dilate(grid.cell_of(where), tol.TILT_CONFLICT_REACH, grid.n)
-    around = cell_corner_keys(key_cells(near))
-    back = np.isin(tilted.keys, around)
-    keys, xy = tilted.keys[~back], tilted.xy[~back]
+    return cell_corner_keys(key_cells(near))
+
+
+def _reverted(tilted, moved, keys):
+    """``tilted`` with the corners ``keys`` put back where ``moved`` has them (or on the
+    lattice)."""
+    back = np.isin(tilted.keys, keys)
+    if not back.any():
+        return tilted
     old = np.isin(moved.keys, tilted.keys[back])
     return Repelled(
-        keys=np.concatenate([keys, moved.keys[old]]),
-        xy=np.concatenate([xy, moved.xy[old]]),
+        keys=np.concatenate([tilted.keys[~back], moved.keys[old]]),
+        xy=np.concatenate([tilted.xy[~back], moved.xy[old]]),
         conflicts=tilted.conflicts,
     )
 
