@@ -113,20 +113,24 @@ def _close_chords(chords: Chords, apex: np.ndarray, s: float) -> np.ndarray:
     that shares no node with them: a strip between two curves thinner than that would be cut
     into slivers, so it refines. Near a kept vertex the gap is the input's own angle (a wedge
     at its apex narrows at every scale), so there only crossing counts."""
-    if len(chords) == 0:
+    # Only chords that share their cell with another can be too close to one of it.
+    _, cell_of, count = np.unique(chords.cell_key, return_inverse=True, return_counts=True)
+    shared = np.flatnonzero(count[cell_of.ravel()] > 1)
+    if len(shared) == 0:
         return np.zeros((0, 2))
-    pa, pb = chords.pa, chords.pb
+    pa, pb = chords.pa[shared], chords.pb[shared]
     chord_lines = shapely.linestrings(np.stack([pa, pb], axis=1))
     ctree = shapely.STRtree(chord_lines)
     x1, x2 = ctree.query(chord_lines, predicate="dwithin", distance=tol.MIN_CHORD_GAP * s)
-    m = (x1 < x2) & (chords.cell_key[x1] == chords.cell_key[x2])
+    cell_key, key_a, key_b = (a[shared] for a in (chords.cell_key, chords.key_a, chords.key_b))
+    m = (x1 < x2) & (cell_key[x1] == cell_key[x2])
     x1, x2 = x1[m], x2[m]
-    ka1, kb1 = chords.key_a[x1], chords.key_b[x1]
-    ka2, kb2 = chords.key_a[x2], chords.key_b[x2]
+    ka1, kb1 = key_a[x1], key_b[x1]
+    ka2, kb2 = key_a[x2], key_b[x2]
     share = (kb1 == ka2) | (ka1 == kb2) | (ka1 == ka2) | (kb1 == kb2)
     x1, x2 = x1[~share], x2[~share]
     if len(x1) and len(apex):
-        near_apex = np.zeros(len(chords), bool)
+        near_apex = np.zeros(len(shared), bool)
         hit, _ = shapely.STRtree(shapely.points(apex)).query(
             chord_lines, predicate="dwithin", distance=tol.CHORD_GAP_APEX_ZONE * s
         )

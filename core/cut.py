@@ -63,7 +63,9 @@ class Polygons:
     packed keys of the cells meshed by subdivision (D); ``conflicts`` lists where the cut is
     not resolved at this cell size (empty when it is); ``retry_segments (r, 2, 2)`` are chords
     that pass too close to a cell corner: repelling the corners from them too, at the same
-    size, usually resolves it. ``crossings`` is the crossing table (what the tilt measures).
+    size, usually resolves it. ``crossings`` is the crossing table (what the tilt measures)
+    and ``step1`` the cut's step 1 (``side_crossings``), which a cut with a few corners moved
+    updates rather than computes whole (``level.LevelCutter.recut``).
     """
 
     tail: np.ndarray
@@ -82,6 +84,7 @@ class Polygons:
     conflicts: list[Conflict]
     retry_segments: np.ndarray
     crossings: CrossingTable | None = None
+    step1: SideCrossings | None = None
 
     @classmethod
     def unresolved(cls, conflicts: list[Conflict], retry: np.ndarray | None = None) -> Polygons:
@@ -285,6 +288,7 @@ def _polygons(pre, walked, key, chords: Chords, split: Spokes, pts, curves, regi
         conflicts=[],
         retry_segments=np.zeros((0, 2, 2)),
         crossings=_crossing_table(walked, chords, chord_mid_xy, pre, curves),
+        step1=pre,
     )
 
 

@@ -47,7 +47,7 @@ from .keys import (
 from .memo import Memo
 from .options import Settings, StageTimer
 from .quadtree import Grid
-from .repel import Repelled, clear_kept, curve_clearance
+from .repel import Repelled, changed_corners, clear_kept, curve_clearance
 from .repel import repel as repel_corners
 from .tilt import paper_bound_preview, tilt_rounds
 
@@ -176,6 +176,18 @@ class LevelCutter:
             job.memo,
         )
 
+    def recut(self, corners: Repelled, kept: np.ndarray, after: Polygons) -> Polygons:
+        """The cut with ``corners``, which move some of the corners the cut ``after`` was
+        made with (and keep its other moved ones moved): its step 1 updated from ``after``'s,
+        intersecting again only the sides at a corner that moved (the same crossings as a
+        whole step 1, ``crossings.side_crossings``)."""
+        pre = after.step1
+        if pre is None:
+            return self.cut(corners, kept)
+        before = Repelled(pre.moved_keys, pre.moved_xy, np.zeros((0, 2)))
+        changed = changed_corners(before, corners, self.grid)
+        return self.cut(corners, kept, self.preview(corners, (pre, changed)))
+
     def preview(self, corners: Repelled, since=None):
         """Step 1 of ``cut(corners)``: its crossings, to measure before cutting (``since``: an
         earlier step 1 and the corners changed after it, to update)."""
@@ -207,7 +219,13 @@ def cut_level(job: MeshJob, d: int, scope: Scope) -> Attempt[LevelCut]:
     if job.settings.quality == "tilt":
         pins = (corners.pin_keys, corners.pin_xy)
         polys, moved, centres = tilt_rounds(
-            polys, moved, grid, job.tree, lambda c: cutter.cut(c, kept), pins, job.memo
+            polys,
+            moved,
+            grid,
+            job.tree,
+            lambda c, after: cutter.recut(c, kept, after),
+            pins,
+            job.memo,
         )
         job.timer.lap("tilt", 0.45)
     return Attempt.made(LevelCut(d, grid, polys, moved, centres, part.zone))

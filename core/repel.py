@@ -78,6 +78,14 @@ class CornerPositions:
         return self.table.get(cell_keys(corners), self.grid.xy(corners[:, 0], corners[:, 1]))
 
 
+def changed_corners(before: Repelled, after: Repelled, grid: Grid) -> np.ndarray:
+    """Sorted keys of the corners whose position differs between two ``Repelled``."""
+    keys = np.union1d(before.keys, after.keys)
+    old = CornerPositions(grid, before).of_keys(keys)
+    new = CornerPositions(grid, after).of_keys(keys)
+    return keys[np.any(old != new, axis=1)]
+
+
 def repel(
     keys: np.ndarray,
     xy: np.ndarray,

@@ -36,7 +36,7 @@ from .keys import (
     unique_cells,
     unpack,
 )
-from .repel import CornerPositions, Repelled, curve_clearance
+from .repel import CornerPositions, Repelled, changed_corners, curve_clearance
 from .subdivide import node_lookup, polygon_worst_angles, polygons_bad_at_a_vertex
 
 if TYPE_CHECKING:
@@ -57,7 +57,8 @@ def tilt_rounds(polys, moved, grid, tree, cut_with, pinned, memo=None) -> Tilted
     """quality="tilt": rounds of tilting (and deepening once the crossings are straight), each
     measured on its own cut; returns the best round's ``(polys, moved, centres)`` (a late move
     may spoil a place that was fine; ``centres`` are its polygons' optimised centres, or None
-    where they were not searched). ``cut_with(corners)`` cuts with the corners moved;
+    where they were not searched). ``cut_with(corners, after)`` cuts with the corners moved
+    from those of the cut ``after`` (a superset of its moved corners);
     ``pinned`` are the corners that stay on their isolated points; ``memo`` remembers the
     polygons' centres across the rounds (``subdivide.polygon_worst_angles``).
 
@@ -87,7 +88,7 @@ def tilt_rounds(polys, moved, grid, tree, cut_with, pinned, memo=None) -> Tilted
         if tilted is moved:
             break
         tilted = _reverted(tilted.pinned(*pinned), moved, held)
-        again = cut_with(tilted)
+        again = cut_with(tilted, polys)
         for _retry in range(tol.TILT_CONFLICT_RETRIES):
             if not again.conflicts:
                 break
@@ -95,7 +96,7 @@ def tilt_rounds(polys, moved, grid, tree, cut_with, pinned, memo=None) -> Tilted
             # stay back in the later rounds (which would ask for the same moves again).
             held = np.union1d(held, _corners_near(again.conflicts, grid))
             tilted = _reverted(tilted, moved, held)
-            again = cut_with(tilted)
+            again = cut_with(tilted, polys)
         if again.conflicts:  # still failing: keep the last good cut
             break
         plain_measured = measured if polys is plain_polys else None
@@ -154,7 +155,7 @@ def paper_bound_preview(moved, pre, cutter: LevelCutter, kept, pinned, bound, bl
         if tilted is moved:
             break
         tilted = tilted.pinned(*pinned)
-        changed = _changed_corners(moved, tilted, grid)
+        changed = changed_corners(moved, tilted, grid)
         changed_all.append(changed)
         moved = tilted
         region = dilate(unique_cells(corner_cells(changed)), 1, grid.n)
@@ -165,14 +166,6 @@ def paper_bound_preview(moved, pre, cutter: LevelCutter, kept, pinned, bound, bl
     if moved is start:
         return moved, pre
     return moved, cutter.preview(moved, (pre, np.unique(np.concatenate(changed_all))))
-
-
-def _changed_corners(before, after, grid) -> np.ndarray:
-    """Keys of the corners whose position differs between two ``Repelled``."""
-    keys = np.union1d(before.keys, after.keys)
-    old = CornerPositions(grid, before).of_keys(keys)
-    new = CornerPositions(grid, after).of_keys(keys)
-    return keys[np.any(old != new, axis=1)]
 
 
 def _tilted(polys, grid, moved, tree, flip):
