@@ -430,7 +430,7 @@ def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table, widest_part) -> np
     candidate sets ``table (m, k)``: ``(n, 2)``, the best set's row of ``table`` and whether
     it is a choice (1.0) or none is (0.0)."""
     n = len(w.star)
-    rays, ray_end, ok, score, used = _candidate_sets(cand, w, table)
+    rays, ray_end, ok, score, used, wedge_rays = _candidate_sets(cand, w, table)
     part = rays[:, :, 1:] - rays[:, :, :-1]
     real = part > 1e-9
     ok &= ~np.any(real & (part > tol.MAX_KEPT_WEDGE), axis=2)
@@ -439,7 +439,10 @@ def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table, widest_part) -> np
     # exactly 135° leaves the spokes no room (their ends are placed, not the corner).
     fewest = np.ceil(np.asarray(width) / (widest_part - tol.WEDGE_PART_MARGIN) - 1e-9)
     ok &= real.sum(axis=2) >= fewest[..., None]
-    worst_part = _worst_part_corner(cand, w, star_xy, rays, ray_end)
+    if wedge_rays is None:
+        worst_part = _worst_part_corner(cand, w, star_xy, rays, ray_end)
+    else:
+        worst_part = _worst_part_by_pairs(cand, w, star_xy, wedge_rays)
     worst = np.minimum(np.where(real, worst_part, np.inf).min(axis=2), score)
     worst = np.where(ok, worst, -np.inf)
     size = used.sum(axis=1)
@@ -452,8 +455,10 @@ def _choose_in(cand: _Candidates, w: _Wedges, star_xy, table, widest_part) -> np
 def _candidate_sets(cand: _Candidates, w: _Wedges, table):
     """For every wedge ``(n,)`` and set of ``table (m, k)``: the rays that bound its parts
     (degrees from the wedge's start, ``(n, m, p + 1)``) and their ends ``(n, m, p + 1, 2)``,
-    whether every candidate of the set is inside the wedge, the set's own worst score, and
-    which slots of the table are used."""
+    whether every candidate of the set is inside the wedge, the set's own worst score, which
+    slots of the table are used, and (between chords) the wedge's ten rays — its first chord,
+    its star's eight candidates, its last chord: angles, ends, and which of them each ray of
+    a set is ``(n, m, p + 1)`` (None all round)."""
     n, (m, k) = len(w.star), table.shape
     bare = np.isnan(w.start[0]) if n else False
     base = np.where(np.isnan(w.start), 0.0, w.start)
@@ -490,7 +495,34 @@ def _candidate_sets(cand: _Candidates, w: _Wedges, table):
         ray_end = np.concatenate(
             [np.broadcast_to(w.end_a[:, None, None, :], (n, m, 1, 2)), ends, far[:, :, :1]], axis=2
         )
-    return rays, ray_end, ok, score, used
+        # The wedge's ten rays, and which of them each ray of a set is (a pad repeats the last).
+        wedge_rays = np.column_stack([np.zeros(n), rel, w.width])
+        wedge_ends = np.concatenate([w.end_a[:, None], cand.end[slot], w.end_b[:, None]], axis=1)
+        inner = np.where(pad, _RAYS - 1, chosen + 1)
+        edge = np.zeros((n, m, 1), np.int64)
+        index = np.concatenate([edge, inner, edge + _RAYS - 1], axis=2)
+        return rays, ray_end, ok, score, used, (wedge_rays, wedge_ends, index)
+    return rays, ray_end, ok, score, used, None
+
+
+#: The rays of a wedge between chords: its first chord, its star's eight candidates, its last.
+_RAYS = 10
+
+
+def _worst_part_by_pairs(cand: _Candidates, w: _Wedges, star_xy, rays) -> np.ndarray:
+    """``_worst_part_corner`` of the sets' parts between chords, from the parts between every
+    pair of the wedge's ten rays (``rays``: their angles ``(n, 10)``, ends ``(n, 10, 2)`` and
+    which of them each ray of a set is, ``(n, m, p + 1)``): a part is the same polygon in
+    every set that has it, so its worst corner is measured once rather than once per set (from
+    the same floats)."""
+    at, at_end, index = rays
+    n, m, q = index.shape
+    u, v = np.divmod(np.arange(_RAYS * _RAYS), _RAYS)
+    pair_rays = np.stack([at[:, u], at[:, v]], axis=2)  # (n, R², 2)
+    pair_ends = np.stack([at_end[:, u], at_end[:, v]], axis=2)  # (n, R², 2, 2)
+    by_pair = _worst_part_corner(cand, w, star_xy, pair_rays, pair_ends)[:, :, 0]
+    pair = index[:, :, :-1] * _RAYS + index[:, :, 1:]
+    return np.take_along_axis(by_pair, pair.reshape(n, -1), axis=1).reshape(n, m, q - 1)
 
 
 def _worst_part_corner(cand: _Candidates, w: _Wedges, star_xy, rays, ray_end) -> np.ndarray:
