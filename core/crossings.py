@@ -126,14 +126,16 @@ def side_crossings(
     """Every crossing of a curve with a side of ``cells (k, 2)``, the corners ``moved_keys``
     at ``moved_xy`` (the others on the lattice of ``grid``).
 
-    With ``since = (pre, changed)``, where ``pre`` was made for a subset of ``cells`` with the
-    same corners except the lattice corners ``changed`` (sorted packed keys), only the sides
-    that are new or end at a changed corner are intersected again; the result is the same."""
+    With ``since = (pre, changed)``, where ``pre`` was made with the same corners except the
+    lattice corners ``changed`` (sorted packed keys), only the sides that are new or end at a
+    changed corner are intersected again; the result is the same."""
     order = np.argsort(moved_keys)
     base = SideCrossings(grid, cells, moved_keys[order], moved_xy[order], *([None] * 11))
     side_key, side_a, side_b, side_left, side_right = side_arrays(cells)
     a_xy, b_xy = base.corner_xy(side_a), base.corner_xy(side_b)
     redo = np.arange(len(side_key))
+    if since is not None and len(side_key) == 0:
+        since = None
     if since is not None:
         pre, changed = since
         changed = KeyTable(changed)
@@ -153,9 +155,13 @@ def side_crossings(
     if since is not None:
         # The crossings of the sides that did not change, renumbered to the new sides; then
         # every crossing by side, in the order a full query gives (tree order within a side).
+        # A side of ``pre`` that is not among the new sides (its cells were dropped) loses
+        # its crossings.
         by_key = np.argsort(side_key)  # side keys are sorted per orientation, not overall
-        old_si = by_key[np.searchsorted(side_key[by_key], pre.side_key[pre.si])]
-        keep = ~stale[old_si]
+        old_side = pre.side_key[pre.si]
+        at = np.minimum(np.searchsorted(side_key[by_key], old_side), len(side_key) - 1)
+        old_si = by_key[at]
+        keep = (side_key[old_si] == old_side) & ~stale[old_si]
         si = np.concatenate([old_si[keep], si])
         gj = np.concatenate([pre.gj[keep], gj])
         u = np.concatenate([pre.u[keep], u])

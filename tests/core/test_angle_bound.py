@@ -175,3 +175,10 @@ def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains):
     fresh, updated = side_crossings(*args), side_crossings(*args, since=(pre, changed))
     for name in ("side_key", "a_xy", "b_xy", "si", "gj", "u", "cx"):
         np.testing.assert_array_equal(getattr(updated, name), getattr(fresh, name), err_msg=name)
+    # and with fewer cells than ``pre``'s: the dropped sides' crossings go with them
+    fewer = pre.cells[::2]
+    args = (grid, fewer, shifted.keys, shifted.xy, curves, tree)
+    fresh, updated = side_crossings(*args), side_crossings(*args, since=(pre, changed))
+    assert 0 < len(fresh.si) < len(pre.si)
+    for name in ("side_key", "a_xy", "b_xy", "si", "gj", "u", "cx"):
+        np.testing.assert_array_equal(getattr(updated, name), getattr(fresh, name), err_msg=name)
