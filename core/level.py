@@ -49,6 +49,7 @@ from .options import Settings, StageTimer
 from .quadtree import Grid
 from .repel import Repelled, changed_corners, clear_kept, curve_clearance
 from .repel import repel as repel_corners
+from .subdivide import folded_polygons
 from .tilt import paper_bound_preview, tilt_rounds
 
 if TYPE_CHECKING:
@@ -217,6 +218,12 @@ def cut_level(job: MeshJob, d: int, scope: Scope) -> Attempt[LevelCut]:
     polys, moved, kept = done.value
     centres = None
     if job.settings.quality == "tilt":
+        # A polygon no centre subdivides without a fold: tilting does not unfold it (0 of
+        # the 9 such cuts on the glyph corpus and 60 random domains) and the assembly would
+        # refuse its quads, so the cells refine now, without the tilt rounds.
+        folded = folded_polygons(polys, job.memo)
+        if len(folded):
+            return Attempt.failed(Conflict(Reason.NOT_CONVEX, folded)).at_depth(d)
         pins = (corners.pin_keys, corners.pin_xy)
         polys, moved, centres = tilt_rounds(
             polys,

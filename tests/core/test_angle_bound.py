@@ -182,3 +182,33 @@ def test_crossing_preview_bounds_the_cut_and_is_exact_on_a_region(domains):
     assert 0 < len(fresh.si) < len(pre.si)
     for name in ("side_key", "a_xy", "b_xy", "si", "gj", "u", "cx"):
         np.testing.assert_array_equal(getattr(updated, name), getattr(fresh, name), err_msg=name)
+
+
+def test_folded_polygons_are_those_no_centre_unfolds(monkeypatch):
+    """``subdivide.folded_polygons`` searches only the polygons whose vertex average folds a
+    quad: on the cuts of glyphs whose tight bends fold polygons (the tilt variant refines
+    those cells before its rounds, ``level.cut_level``) it finds exactly the polygons the full
+    centre search leaves folded, and some cut has one."""
+    import core.level
+    from core.subdivide import folded_polygons, polygon_worst_angles
+
+    from .corpus import cases
+
+    seen = []
+
+    def recording(polys, memo=None):
+        seen.append(polys)
+        return folded_polygons(polys, memo)
+
+    monkeypatch.setattr(core.level, "folded_polygons", recording)
+    glyphs = list(cases("glyphs"))
+    for case in (glyphs[0], glyphs[6]):
+        valid = case.domain.validated(case.fill)
+        core.quad_mesh(valid, size=valid.extent / 30, quality="tilt")
+    folds = 0
+    for polys in seen:
+        worst, centres = polygon_worst_angles(polys)
+        found = folded_polygons(polys)
+        np.testing.assert_array_equal(found, centres[worst <= 0.0])
+        folds += len(found)
+    assert folds > 0 and len(seen) > 4
