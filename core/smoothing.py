@@ -30,7 +30,6 @@ from typing import NamedTuple
 import numpy as np
 
 from . import tolerances as tol
-from .geometry import edge_ratios
 
 #: Candidate moves per step: this many directions...
 DIRECTIONS = 16
@@ -59,13 +58,21 @@ class Smoothed(NamedTuple):
 def corner_deviation(corners: np.ndarray) -> np.ndarray:
     """``(..., 4)`` degrees by which each corner of quads ``(..., 4, 2)`` departs from 90°;
     ``inf`` at a corner that is not strictly convex and counter-clockwise."""
+    return _deviations_and_ratios(corners)[0]
+
+
+def _deviations_and_ratios(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``corner_deviation(corners)`` and the quads' shortest / longest edge
+    (``geometry.edge_ratios``), from one set of edges."""
     e = np.roll(corners, -1, axis=-2) - corners
+    length = np.sqrt(e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1])
     back = -np.roll(e, 1, axis=-2)
     cross = e[..., 0] * back[..., 1] - e[..., 1] * back[..., 0]
-    dot = (e * back).sum(axis=-1)
-    scale = np.linalg.norm(e, axis=-1) * np.linalg.norm(back, axis=-1)
+    dot = e[..., 0] * back[..., 0] + e[..., 1] * back[..., 1]
+    scale = length * np.roll(length, 1, axis=-1)  # |e| |back|: back is the edge before
     dev = np.abs(np.degrees(np.arctan2(cross, dot)) - 90.0)
-    return np.where(cross > tol.MIN_SIN_ANGLE * scale, dev, np.inf)
+    deviation = np.where(cross > tol.MIN_SIN_ANGLE * scale, dev, np.inf)
+    return deviation, length.min(axis=-1) / length.max(axis=-1)
 
 
 def out_of_bound(vertices: np.ndarray, quads: np.ndarray, bound: float) -> np.ndarray:
@@ -188,31 +195,29 @@ def _step(xy, quads, inc: _Incidence, chosen, offsets, allowed, rails) -> np.nda
     """Move each of ``chosen`` (no two on one quad) to its best candidate, in place; ``(c,)
     bool``: which moved."""
     pairs = inc.pairs_of(chosen)
-    owner = np.repeat(np.arange(len(chosen)), inc.start[chosen + 1] - inc.start[chosen])
+    count = inc.start[chosen + 1] - inc.start[chosen]  # every vertex is on a quad
+    owner = np.repeat(np.arange(len(chosen)), count)
+    first = np.concatenate([[0], np.cumsum(count)[:-1]])  # each vertex's first pair
     corners = xy[quads[inc.quad[pairs]]]  # (P, 4, 2)
     edge = np.linalg.norm(np.roll(corners, -1, axis=1) - corners, axis=2)
     at = inc.slot[pairs]
     # the two edges at the vertex: slot -> slot + 1 and slot - 1 -> slot
     shortest = np.minimum(edge[np.arange(len(pairs)), at], edge[np.arange(len(pairs)), at - 1])
-    h = np.full(len(chosen), np.inf)
-    np.minimum.at(h, owner, shortest)
+    h = np.minimum.reduceat(shortest, first)
     here = xy[chosen]
     trial = _on_rails(here[:, None, :] + h[:, None, None] * offsets[None], rails)  # (c, K, 2)
     trial = np.concatenate([here[:, None, :], trial], axis=1)  # candidate 0: stay
     k = trial.shape[1]
     tried = np.repeat(corners[:, None], k, axis=1)  # (P, K, 4, 2)
     tried[np.arange(len(pairs)), :, at] = trial[owner]
-    dev = corner_deviation(tried)  # (P, K, 4)
+    dev, ratio = _deviations_and_ratios(tried)  # (P, K, 4), (P, K)
     excess = (np.maximum(dev - allowed, 0.0) ** 2).sum(axis=2)
     worst = dev.max(axis=2)
-    ratio = edge_ratios(tried)
     floor = np.minimum(ratio[:, :1], tol.CENTRE_MIN_RATIO)
-    total = np.zeros((len(chosen), k))
-    np.add.at(total, owner, excess)
-    top = np.full((len(chosen), k), -np.inf)
-    np.maximum.at(top, owner, np.maximum(worst, allowed))
-    thin = np.zeros((len(chosen), k), bool)
-    np.logical_or.at(thin, owner, ratio < floor - 1e-12)
+    # Per vertex, over its quads (its pairs are consecutive, in order):
+    total = np.add.reduceat(excess, first, axis=0)
+    top = np.maximum.reduceat(np.maximum(worst, allowed), first, axis=0)
+    thin = np.logical_or.reduceat(ratio < floor - 1e-12, first, axis=0)
     ok = np.isfinite(top) & (top <= top[:, :1] + 1e-9) & ~thin
     ok &= total < total[:, :1] * (1.0 - 1e-9) - 1e-12
     score = np.where(ok, total, np.inf)
