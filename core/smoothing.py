@@ -13,7 +13,9 @@ piece (so it stays on its curve); the others move freely (``Freedom``):
 * a move must lower the vertex's quads' total excess (the squared degrees by which their angles
   leave the bound), and may not make their worst angle worse than it was (no quad is traded
   beyond the worst one it helps), nor make a quad's edge ratio fall below
-  ``tolerances.CENTRE_MIN_RATIO`` where it was above it;
+  ``tolerances.CENTRE_MIN_RATIO`` where it was above it, nor take a template leaf out of the
+  bound (its 45° corner is the tilt variant's bound itself: trading it for the quad beside it
+  left a star's leaf at 44.91°);
 * every quad stays strictly convex and counter-clockwise, so the mesh stays a conforming tiling
   of the same domain, with every curve on its edges;
 * vertices that share a quad never move in the same step (a Luby-style independent set), so
@@ -134,12 +136,14 @@ def smoothed(
     """``vertices`` with the free vertices of quads outside [bound, 180° − bound] moved (module
     docstring); ``freedom(indices (k,))`` says how vertices may move (asked only about the
     vertices of quads out of bound). ``suspects (F,) bool``: the quads that may be out of
-    bound to begin with (default all; the template leaves' 45°, 90° and 135° never are)."""
+    bound to begin with (default all; the template leaves' 45°, 90° and 135° never are); the
+    others stay within it."""
     xy = np.array(vertices, dtype=float)
     if len(quads) == 0:
         return Smoothed(xy, 0)
     allowed = 90.0 - bound
     looked = np.arange(len(quads)) if suspects is None else np.flatnonzero(suspects)
+    guarded = None if suspects is None else ~np.asarray(suspects, bool)
     outside = looked[out_of_bound(xy, quads[looked], bound)]
     if len(outside) == 0:
         return Smoothed(xy, 0)
@@ -166,7 +170,7 @@ def smoothed(
         if len(candidates) == 0:
             break
         chosen = _independent(candidates, quads, inc, rng)
-        moved = _step(xy, quads, inc, chosen, offsets, allowed, rails[chosen])
+        moved = _step(xy, quads, inc, chosen, offsets, allowed, rails[chosen], guarded)
         stuck[chosen[~moved]] = True
         if moved.any():
             touched = inc.quad[inc.pairs_of(chosen[moved])]
@@ -191,7 +195,7 @@ def _on_rails(trial: np.ndarray, rails: np.ndarray) -> np.ndarray:
     return out
 
 
-def _step(xy, quads, inc: _Incidence, chosen, offsets, allowed, rails) -> np.ndarray:
+def _step(xy, quads, inc: _Incidence, chosen, offsets, allowed, rails, guarded) -> np.ndarray:
     """Move each of ``chosen`` (no two on one quad) to its best candidate, in place; ``(c,)
     bool``: which moved."""
     pairs = inc.pairs_of(chosen)
@@ -217,8 +221,12 @@ def _step(xy, quads, inc: _Incidence, chosen, offsets, allowed, rails) -> np.nda
     # Per vertex, over its quads (its pairs are consecutive, in order):
     total = np.add.reduceat(excess, first, axis=0)
     top = np.maximum.reduceat(np.maximum(worst, allowed), first, axis=0)
-    thin = np.logical_or.reduceat(ratio < floor - 1e-12, first, axis=0)
-    ok = np.isfinite(top) & (top <= top[:, :1] + 1e-9) & ~thin
+    refused = ratio < floor - 1e-12
+    if guarded is not None:  # a quad not suspected (a template leaf) stays in the bound
+        g = guarded[inc.quad[pairs]][:, None]
+        refused |= g & (worst[:, :1] <= allowed + 1e-9) & (worst > allowed + 1e-9)
+    refused = np.logical_or.reduceat(refused, first, axis=0)
+    ok = np.isfinite(top) & (top <= top[:, :1] + 1e-9) & ~refused
     ok &= total < total[:, :1] * (1.0 - 1e-9) - 1e-12
     score = np.where(ok, total, np.inf)
     pick = score.argmin(axis=1)

@@ -1,14 +1,15 @@
 """The sharp-cornered corpus (``corpus.py``): glyphs of seven fonts, random polygons, stars,
 L/T/U shapes, crossing outlines. Each domain is what it claims to be, and meshes at every size
 of the corpus in both variants into a mesh that keeps every invariant and every angle within
-the paper variant's cut-corner bound [26.57°, 153.43°] — the tilt variant's [45°, 135°] is not
-claimed at sharp corners yet: ``tools/corner_report.py`` measures where it stands."""
+the paper variant's cut-corner bound [26.57°, 153.43°]; on the generated families the tilt
+variant keeps [45°, 135°] too. On glyphs the tilt's bound is not claimed yet:
+``tools/corner_report.py`` measures where it stands."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import core
@@ -57,15 +58,26 @@ def test_corpus_domains_mesh_validly_at_every_size(case):
     frac=st.sampled_from(SIZES),
     quality=st.sampled_from(["paper", "tilt"]),
 )
-def test_sharp_corners_keep_the_paper_bound(family, seed, frac, quality):
+@example(family="stars", seed=59520, frac=1 / 60, quality="tilt")
+def test_sharp_corners_keep_the_variants_bound(family, seed, frac, quality):
     """Polygons, stars, L/T/U shapes and crossings drawn at random (every corner at least
-    45° inside the fill): every angle within [26.57°, 153.43°], at every corpus size, in both
-    variants (smoothing moves the free vertices of the quads next to the corners,
-    ``core/smoothing.py``)."""
+    45° inside the fill): every angle within the variant's bound, [26.57°, 153.43°] for paper
+    and [45°, 135°] for tilt, at every corpus size (smoothing moves the free vertices of the
+    quads next to the corners, ``core/smoothing.py``). The example is the one draw of 400 that
+    missed with tilt (44.91°): smoothing traded a template leaf's 45° corner for the quad beside
+    it, which it no longer does."""
     case = next(cases(family, count=1, seed=seed))
     valid = case.domain.validated(case.fill)
     mesh = core.quad_mesh(valid, size=frac * valid.extent, quality=quality)
     assert_within_paper_bound(mesh, case.name)
+    if quality == "tilt":
+        angles = corner_angles(mesh.corners())
+        assert angles.min() >= 45.0 - 1e-9 and angles.max() <= 135.0 + 1e-9, (
+            case.name,
+            frac,
+            float(angles.min()),
+            float(angles.max()),
+        )
 
 
 @settings(max_examples=24, deadline=None, derandomize=True)
