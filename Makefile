@@ -17,15 +17,17 @@ $(STAMP): requirements.txt
 .PHONY: venv
 venv: $(STAMP) ## create .venv with the exact pinned versions
 
-# The core tests and the Blender matrix run side by side, one core each (these machines have
-# two): one after the other they took 16 min on a clean clone here, over the 15-min budget.
+# The core tests and the Blender matrix run side by side (these machines have two cores): one
+# after the other they took 16 min on a clean clone here, over the 15-min budget. The core tests
+# run in two workers (pytest-xdist), so they take both cores once the matrix is done (alone in
+# one process they took 18 min 47 s here in session 17).
 .PHONY: test
 test: $(STAMP) ## run every test: the core tests and the headless Blender matrix, side by side
 	$(MAKE) --no-print-directory -j2 --output-sync=line test-core test-blender
 
 .PHONY: test-core
-test-core: $(STAMP) ## run the core tests only (no bpy)
-	$(PY) -m pytest tests/core
+test-core: $(STAMP) ## run the core tests only (no bpy), in two workers
+	$(PY) -m pytest -n 2 tests/core
 
 # The Blender tests run in their own process: they must set BLENDER_USER_RESOURCES and hide the
 # venv's shapely before anything imports bpy or shapely (see tests/blender/conftest.py). They run
