@@ -96,20 +96,40 @@ def polygon_centres(
     return _best_centres(average, poly.face, poly.n_faces, v, m1, m0, only=only, bound=bound)
 
 
-def polygon_worst_angles(
-    poly: Polygons, memo: Memo | None = None, only: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+def polygon_worst_angles(poly: Polygons, memo: Memo | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per polygon, the worst ``min(θ, 180° − θ)`` (degrees, ``(n_faces,)``) of its quads with
     optimised centres, and those centres ``(n_faces, 2)`` — what
-    ``subdivide(poly, optimise=True)`` makes of it (``only``: of the polygons with these sorted
-    indices alone, in their order). The tilt rounds (``pipeline``) use it to find
+    ``subdivide(poly, optimise=True)`` makes of it. The tilt rounds (``pipeline``) use it to find
     polygons whose shape, not a crossing, is the trouble, and hand the centres on. A polygon
     the ``memo`` has seen (the same vertices and midpoints: a tilt round moved no corner of it)
     keeps the centre found then."""
     if len(poly.tail) == 0:
         return np.zeros(0), np.zeros((0, 2))
-    v, m1, m0, average = _quad_nodes(poly)
-    faces = np.arange(poly.n_faces) if only is None else only
+    return _measured(poly, _quad_nodes(poly), np.arange(poly.n_faces), memo)
+
+
+def folded_polygons(poly: Polygons, memo: Memo | None = None) -> np.ndarray:
+    """``(k, 2)``: the searched centres of the polygons that no centre subdivides without a
+    quad that is not strictly convex (a chord's midpoint moved onto a curve that bends
+    tightly through the cell). Such a polygon folds with its vertex average too, so only the
+    polygons that do are searched."""
+    if len(poly.tail) == 0:
+        return np.zeros((0, 2))
+    nodes = _quad_nodes(poly)
+    v, m1, m0, average = nodes
+    score = _CentreScore(poly.face, v, m1, m0)
+    worst_cos, _ = score(average[score.faces])
+    suspects = score.faces[worst_cos > 1.0]
+    if len(suspects) == 0:
+        return np.zeros((0, 2))
+    worst, centres = _measured(poly, nodes, suspects, memo)
+    return centres[worst <= 0.0]
+
+
+def _measured(poly: Polygons, nodes, faces: np.ndarray, memo: Memo | None):
+    """``polygon_worst_angles`` of the polygons ``faces`` (sorted indices) alone, in their
+    order, from the half-edges' quad ``nodes`` (``_quad_nodes``)."""
+    v, m1, m0, average = nodes
 
     def measure(fresh):
         fresh = faces[fresh]
@@ -121,26 +141,11 @@ def polygon_worst_angles(
     if memo is None:
         got = measure(np.arange(len(faces)))
     else:
+        # Rows of every polygon, so that their width (and the memo's name) does not depend
+        # on which are asked for.
         rows = _polygon_rows(poly.face, poly.n_faces, v, m1, m0, average)
         got = memo.rows(("centres", rows.shape[1]), rows[faces], measure)
     return got[:, 0], got[:, 1:]
-
-
-def folded_polygons(poly: Polygons, memo: Memo | None = None) -> np.ndarray:
-    """``(k, 2)``: the searched centres of the polygons that no centre subdivides without a
-    quad that is not strictly convex (a chord's midpoint moved onto a curve that bends
-    tightly through the cell). Such a polygon folds with its vertex average too, so only the
-    polygons that do are searched."""
-    if len(poly.tail) == 0:
-        return np.zeros((0, 2))
-    v, m1, m0, average = _quad_nodes(poly)
-    score = _CentreScore(poly.face, v, m1, m0)
-    worst_cos, _ = score(average[score.faces])
-    suspects = score.faces[worst_cos > 1.0]
-    if len(suspects) == 0:
-        return np.zeros((0, 2))
-    worst, centres = polygon_worst_angles(poly, memo, suspects)
-    return centres[worst <= 0.0]
 
 
 def _worst_angles(face, n_faces, v, m1, m0, average):
