@@ -203,6 +203,10 @@ def transition_quads(quads, middles, position, fine_nodes, eps, key_base) -> Tra
     found = np.full(len(half), -1, np.int64)
     found[hi] = fk[hj]
     missing = half[found < 0]
+    if len(missing):
+        # The cuts do not conform there: the caller refines (no template has odd sides).
+        z = np.zeros(0, np.int64)
+        return TransitionQuads(which, np.zeros((0, 4), np.int64), z, z, z2, missing)
     n1 = int(a1.sum())
     split[np.flatnonzero(a1), 0] = found[:n1]
     split[np.flatnonzero(a3), 3] = found[n1:]

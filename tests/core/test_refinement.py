@@ -347,3 +347,27 @@ def _cut_quads_out_of_bound(mesh) -> int:
     bound = math.degrees(math.atan(2.0 * tol.DELTA))
     ang = corner_angles(mesh.corners())[np.isin(mesh.origin, [CUT, TRANSITION])]
     return int(((ang.min(axis=1) < bound - 1e-9) | (ang.max(axis=1) > 180 - bound + 1e-9)).sum())
+
+
+def test_a_border_side_without_its_fine_midpoint_is_a_conflict_not_a_crash():
+    """Where the finer cut has no node at the middle of a border half-side, the two cuts do not
+    conform there: ``transition_quads`` reports the place (``NOT_CONFORMING``, refined by the
+    zone rounds) instead of templating a quad with one split side, which has no template."""
+    from core.keys import NONGRID
+    from core.transitions import transition_quads
+
+    # One coarse quad [v, M, c, m] with M the middle of a border side.
+    keys = NONGRID + np.arange(4, dtype=np.int64)
+    xy = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    where = dict(zip(keys.tolist(), xy))
+
+    def position(k):
+        return np.array([where[int(v)] for v in k])
+
+    none = (np.zeros(0, np.int64), np.zeros((0, 2)))
+    got = transition_quads(keys[None], keys[1:2], position, none, 1e-9, 100)
+    np.testing.assert_allclose(got.missing, [[0.5, 0.0]])
+    assert len(got.quads) == 0
+    fine = (np.array([NONGRID + 50]), np.array([[0.5, 0.0]]))
+    got = transition_quads(keys[None], keys[1:2], position, fine, 1e-9, 100)
+    assert len(got.missing) == 0 and len(got.quads) > 1
