@@ -137,6 +137,12 @@ class Curves:
         the candidates ``kept`` thins at a cell size."""
         return (self.turn > sharp_angle) | self.on_point
 
+    @property
+    def fixed(self) -> np.ndarray:
+        """``(V,) bool``: the vertices kept at every size and never demoted: junctions and
+        input points on a curve."""
+        return (self.junction >= 0) | self.on_point
+
     def kept(self, sharp_angle: float, s: float) -> np.ndarray:
         """``(V,) bool``: the vertices kept as mesh vertices at cell size ``s``: the corners of
         the curves at that scale (docs/design.md section 5c).
@@ -150,7 +156,7 @@ class Curves:
         (junctions and input points first), so kept vertices are at least that far apart and
         the chords pass the dropped ones within a fraction of the cell.
         """
-        fixed = (self.junction >= 0) | self.on_point
+        fixed = self.fixed
         arc, total = self._arc()
         scale_turn = self._scale_turn(arc, total, tol.KEPT_SCALE * s)
         corner = ((self.turn > sharp_angle) & (scale_turn > sharp_angle)) | fixed

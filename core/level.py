@@ -376,7 +376,7 @@ def _repelled(job: MeshJob, grid: Grid, part: LevelPart, corners: _Corners, guid
     kept = part.kept
     if len(corners.kept_xy):
         idx = np.flatnonzero(part.kept)
-        fixed = (curves.junction[idx] >= 0) | curves.on_point[idx]
+        fixed = curves.fixed[idx]
         # Of the corners in one cell the one turning most stays; junctions, vertices at input
         # points and isolated points before any other.
         priority = np.concatenate(

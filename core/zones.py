@@ -74,13 +74,32 @@ WIDEN_RING = 2
 #: refine for them only while each round at least halves them (``bands.mesh_by_bands``).
 STALE_ROUNDS = 2
 
-#: The conflicts that refinement zones handle, in both quality variants: two curve pieces close
-#: together (a narrow neck, a thin strip, a hole near its outline), loops smaller than a cell,
-#: and quads that miss the variant's bound where the cut is otherwise resolved
-#: (``angle_misses``). A curve that bends too tightly for the size usually does so along much
-#: of its length (a long shoreline), where every zone round recuts the whole depth: bands are
-#: faster there (docs/design.md section 6).
-ZONE_REASONS = (Reason.CLOSE_CURVES, Reason.LOOP_IN_CELL, Reason.ANGLE_BOUND)
+
+@dataclass(frozen=True)
+class ZonePolicy:
+    """What refines in zones with one quality variant: the conflict ``reasons`` zones handle
+    (any other goes to bands), and whether a kept vertex whose Fig. 6 block would straddle a
+    zone border is demoted there (``demote_at_borders``, carried by chords) instead of the
+    zone growing over its block."""
+
+    reasons: tuple[Reason, ...]
+    demote_at_borders: bool
+
+
+#: The paper variant refines every conflict kind in zones (issue 16 item 1): its bound at a
+#: demoted vertex is the cut quads' own, which the angle check holds (``angle_misses``), so a
+#: border may pass between two kept vertices' blocks; growing the zone over each block it met
+#: made zones percolate along shorelines with a corner every two cells, and bands refine
+#: whole shorelines. The tilt variant keeps [45°, 135°] at every corner, which a chord through
+#: a demoted corner does not (the text at 1/50 with tilt: 7 quads out of it instead of 0), so
+#: it keeps its corners and its zones only for narrow places — two curve pieces closer than a
+#: cell, loops smaller than one — and its angle misses (docs/design.md section 6a).
+ZONE_POLICY = {
+    "paper": ZonePolicy(tuple(Reason), demote_at_borders=True),
+    "tilt": ZonePolicy(
+        (Reason.CLOSE_CURVES, Reason.LOOP_IN_CELL, Reason.ANGLE_BOUND), demote_at_borders=False
+    ),
+}
 
 _SIDES = ((0, -1), (1, 0), (0, 1), (-1, 0))  # S, E, N, W neighbours
 
@@ -271,6 +290,7 @@ class ZoneScope:
         cells = cells[zone.allowed(cells)]
         kept = job.kept(s).copy()
         kept[kept] = zone.allowed(grid.cell_of(curves.xy[kept]))
+        kept[demoted_at_borders(job, self.zones, d)] = False
         points = np.reshape(job.dom.points, (-1, 2))
         points = points[zone.allowed(grid.cell_of(points))] if len(points) else points
         chains = zone.allowed(grid.cell_of(curves.xy[curves.first_vertex]))
@@ -293,7 +313,7 @@ def mesh_by_zones(
     """Refine zones around the places ``failure`` names until every depth is cut, the
     transitions keep their angles and the cut quads keep the variant's bound
     (``angle_misses``), in either quality variant. None where zones do not pay off (logged):
-    another kind of conflict (``ZONE_REASONS``), a zone over ``ZONE_SHARE`` of its band, more
+    another kind of conflict (``ZONE_POLICY``), a zone over ``ZONE_SHARE`` of its band, more
     than ``LOCAL_ROUNDS`` rounds, or a place refining does not change; whole bands refine
     instead.
 
@@ -302,7 +322,8 @@ def mesh_by_zones(
     answer, never a refusal. Refining for misses goes on until ``STALE_ROUNDS`` rounds in a row
     leave no fewer of them (a miss that halvings do not remove is not the cells' size: two
     curves meeting at a small angle just outside a kept vertex's block, say)."""
-    if not all(c.reason in ZONE_REASONS for c in failure.conflicts):
+    reasons = ZONE_POLICY[job.settings.quality].reasons
+    if not all(c.reason in reasons for c in failure.conflicts):
         return best or _use_bands(f"{failure.reason} (not a place zones refine)")
     misses = len(failure.places()) if best is not None else math.inf
     zones = Zones()
@@ -480,8 +501,10 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64)
                 grown = grown.refine(e - 1, fine.cell_of(xy[crowded]) >> 1)
         for e in range(grown.depths):
             grid = base.halved(e)
-            kept = job.curves.xy[job.kept(grid.size)]
-            block = grid.cell_of(np.concatenate([kept, points]))
+            kept = job.kept(grid.size)
+            if ZONE_POLICY[job.settings.quality].demote_at_borders:
+                kept = kept & job.curves.fixed
+            block = grid.cell_of(np.concatenate([job.curves.xy[kept], points]))
             block = block[grown.active(e, block)]
             split = straddles_border(partial(grown.active, e), block)
             if split.any():
@@ -490,6 +513,25 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64)
             break
         zones = grown
     return zones
+
+
+def demoted_at_borders(job: MeshJob, zones: Zones, d: int) -> np.ndarray:
+    """Indices of the vertices kept at depth ``d``'s size, in its cells, whose Fig. 6 block
+    would straddle a border of ``zones``: they are not corners at this depth but carried by
+    chords, like the other detail below the cell (docs/design.md section 5c). A border can
+    then pass between two kept vertices' blocks, where growing the zone over each block it
+    meets made it percolate along a shoreline with a corner every two cells (Skye's first zone
+    of 75 cells grew to 2,021). Junctions and points on a curve are never demoted: the zone
+    grows over their blocks (``widened_before_cutting``)."""
+    if not zones.refined or not ZONE_POLICY[job.settings.quality].demote_at_borders:
+        return np.zeros(0, np.int64)
+    grid = job.base.halved(d)
+    curves = job.curves
+    idx = np.flatnonzero(job.kept(grid.size) & ~curves.fixed)
+    block = grid.cell_of(curves.xy[idx])
+    mine = zones.active(d, block)
+    idx, block = idx[mine], block[mine]
+    return idx[straddles_border(partial(zones.active, d), block)]
 
 
 def zone_share(job: MeshJob, zones: Zones, d: int, at: np.ndarray) -> float:

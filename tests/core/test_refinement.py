@@ -349,6 +349,42 @@ def _cut_quads_out_of_bound(mesh) -> int:
     return int(((ang.min(axis=1) < bound - 1e-9) | (ang.max(axis=1) > 180 - bound + 1e-9)).sum())
 
 
+def _kinked_outline_near_hole(seed: int, s: float, gap: float) -> core.ValidDomain:
+    """A unit circle kinked about once per cell of size ``s`` (every vertex a corner at that
+    scale, zigzagging 0.15-0.35 s in and out: a digitised shoreline) with a hole of radius 0.4
+    within ``gap`` of its innermost kinks in a random direction."""
+    rng = np.random.default_rng(seed)
+    n = int(2 * np.pi / s)
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False) + rng.uniform(-0.2, 0.2, n) * (2 * np.pi / n)
+    r = 1.0 + np.where(np.arange(n) % 2 == 0, 1, -1) * rng.uniform(0.15, 0.35, n) * s
+    outline = np.column_stack([r * np.cos(t), r * np.sin(t)])
+    direction = rng.uniform(0, 2 * np.pi)
+    centre = (1.0 - 0.35 * s - 0.4 - gap) * np.array([np.cos(direction), np.sin(direction)])
+    hole = centre + 0.4 * np.column_stack([np.cos(T), np.sin(T)])
+    return core.Domain(curves=[outline, hole[::-1]]).validated()
+
+
+@settings(max_examples=6, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000))
+def test_a_kinked_shoreline_refines_only_around_its_narrow_place(seed):
+    """A shoreline with a kept corner every cell or two and one narrow place (a hole near it):
+    with the paper variant the zone around the narrow place stays there — the kept vertices
+    whose Fig. 6 block its border would cut through are carried by chords at that depth
+    (``zones.demoted_at_borders``) instead of the zone growing over block after block along the
+    shore (before: 0.83-1.0 of the curves' length meshed finer, by bands or zones) — and the
+    mesh keeps every invariant and the paper variant's bound on cornered outlines (its kinks
+    turn by at most about 60°, so no input angle is below it)."""
+    domain = _kinked_outline_near_hole(seed, s=0.05, gap=0.004)
+    mesh = core.quad_mesh(domain, size=0.05, quality="paper")
+    assert_valid_mesh(mesh, domain)
+    ang = corner_angles(mesh.corners())
+    lo = tol.variant_bound("paper", tol.DELTA)
+    assert ang.min() >= lo - 1e-9 and ang.max() <= 180.0 - lo + 1e-9, (ang.min(), ang.max())
+    assert mesh.stats.get("refinement") in (None, "zones")
+    # The curves within a few cells of the gap: about 0.15 of their length.
+    assert mesh.stats["refined_length"] < 0.3 * mesh.stats["curve_length"]
+
+
 def test_a_border_side_without_its_fine_midpoint_is_a_conflict_not_a_crash():
     """Where the finer cut has no node at the middle of a border half-side, the two cuts do not
     conform there: ``transition_quads`` reports the place (``NOT_CONFORMING``, refined by the
