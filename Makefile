@@ -27,7 +27,7 @@ test: $(STAMP) ## run every test: the core tests and the headless Blender matrix
 
 .PHONY: test-core
 test-core: $(STAMP) ## run the core tests only (no bpy), in two workers
-	$(PY) -m pytest -n 2 tests/core
+	$(PY) -m pytest -n 2 --dist loadgroup tests/core
 
 # The Blender tests run in their own process: they must set BLENDER_USER_RESOURCES and hide the
 # venv's shapely before anything imports bpy or shapely (see tests/blender/conftest.py). They run

@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import core  # noqa: E402
-from core.quality import corner_angles  # noqa: E402
+from core.quality import boundary_size, corner_angles  # noqa: E402
 
 
 def near_hole(radius: float, gap: float, direction: float = 0.0, n: int = 2000):
@@ -144,14 +144,6 @@ def random_holes(n: int) -> None:
     )
 
 
-def boundary_size(mesh, size: float) -> float:
-    """Half of the boundary length lies on edges shorter than this, over ``size``."""
-    e = mesh.boundary_edges
-    length = np.sort(np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1))
-    cum = np.cumsum(length)
-    return float(length[np.searchsorted(cum, cum[-1] / 2)] / size)
-
-
 def maps() -> None:
     print("\n| domain | size | refinement | quads | refined share | boundary size / s | time (s) |")
     print("|---|---|---|---:|---:|---:|---:|")
@@ -173,7 +165,7 @@ def maps() -> None:
                 continue
             print(
                 f"| {name} | {size:.4g} | {mesh.stats.get('refinement', '-')} | {mesh.n_quads:,} | "
-                f"{mesh.stats['refined_length'] / total:.2f} | {boundary_size(mesh, size):.3f} | "
+                f"{mesh.stats['refined_length'] / total:.2f} | {boundary_size(mesh) / size:.3f} | "
                 f"{dt:.2f} |"
             )
 
