@@ -34,7 +34,10 @@ MAPS = Path(__file__).resolve().parent.parent / "data" / "maps"
 ROUNDS_RUN_OUT = "issue 16: the zone rounds run out and bands refine the whole shore"
 NOT_YET_LOCAL = {
     ("skye_f", 80): ROUNDS_RUN_OUT,
-    ("skye_f", 320): "issue 16: meshed in zones, 8 % of the shore refined, but edges of 0.32 s",
+    ("skye_f", 320): (
+        "issue 16: meshed in zones with 8 % of the shore refined, but 1,632 kept corners split "
+        "the unrefined chords (a quarter of the boundary on edges below 0.2 s): 0.32"
+    ),
     ("hispaniola_h", 80): ROUNDS_RUN_OUT,
     ("hispaniola_h", 160): ROUNDS_RUN_OUT,
     ("hispaniola_h", 320): ROUNDS_RUN_OUT,
