@@ -486,7 +486,8 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64)
       the coarser depths' corners as this round cut them.
     - A sharp corner or point splits the block of cells around it (Fig. 6), which must lie at
       one depth (``CORNER_AT_BORDER``): a neck whose ends are sharp corners would otherwise
-      take one round per halving."""
+      take one round per halving. With the paper variant only junctions and points on a curve
+      count: its other kept vertices there are demoted instead (``demoted_at_borders``)."""
     base, tree = job.base, job.tree
     points = np.reshape(job.dom.points, (-1, 2))
     for _ in range(rounds):
@@ -516,8 +517,9 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64)
 
 
 def demoted_at_borders(job: MeshJob, zones: Zones, d: int) -> np.ndarray:
-    """Indices of the vertices kept at depth ``d``'s size, in its cells, whose Fig. 6 block
-    would straddle a border of ``zones``: they are not corners at this depth but carried by
+    """With the paper variant (``ZONE_POLICY``): indices of the vertices kept at depth ``d``'s
+    size, in its cells, whose Fig. 6 block would straddle a border of ``zones``: they are not
+    corners at this depth but carried by
     chords, like the other detail below the cell (docs/design.md section 5c). A border can
     then pass between two kept vertices' blocks, where growing the zone over each block it
     meets made it percolate along a shoreline with a corner every two cells (Skye's first zone
