@@ -519,12 +519,12 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64)
 def demoted_at_borders(job: MeshJob, zones: Zones, d: int) -> np.ndarray:
     """With the paper variant (``ZONE_POLICY``): indices of the vertices kept at depth ``d``'s
     size, in its cells, whose Fig. 6 block would straddle a border of ``zones``: they are not
-    corners at this depth but carried by
-    chords, like the other detail below the cell (docs/design.md section 5c). A border can
-    then pass between two kept vertices' blocks, where growing the zone over each block it
-    meets made it percolate along a shoreline with a corner every two cells (Skye's first zone
-    of 75 cells grew to 2,021). Junctions and points on a curve are never demoted: the zone
-    grows over their blocks (``widened_before_cutting``)."""
+    corners at this depth but carried by chords, like the other detail below the cell
+    (docs/design.md section 5c). A border can then pass between two kept vertices' blocks,
+    where growing the zone over each block it meets made it percolate along a shoreline with
+    a corner every two cells (Skye's first zone of 75 cells grew to 2,021). Junctions and
+    points on a curve are never demoted: the zone grows over their blocks
+    (``widened_before_cutting``)."""
     if not zones.refined or not ZONE_POLICY[job.settings.quality].demote_at_borders:
         return np.zeros(0, np.int64)
     grid = job.base.halved(d)

@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT))
 import core  # noqa: E402
 from core import tolerances as tol  # noqa: E402
 from core.mesh import ORIGIN_NAMES  # noqa: E402
-from core.quality import corner_angles  # noqa: E402
+from core.quality import boundary_size, corner_angles  # noqa: E402
 from tests.core.corpus import (  # noqa: E402
     FAMILIES,
     SIZES,
@@ -64,10 +64,6 @@ def measure(case, frac: float, quality: str) -> dict:
     ang = np.where(own, lo, measured)
     out_of_bound = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
     off = boundary_offsets(mesh, valid)
-    e = mesh.boundary_edges
-    length = np.linalg.norm(mesh.vertices[e[:, 0]] - mesh.vertices[e[:, 1]], axis=1)
-    order = np.argsort(length)
-    half = np.searchsorted(np.cumsum(length[order]), length.sum() / 2)
     worst = int(np.argmin(ang.min(axis=1)))
     return {
         "quads": mesh.n_quads,
@@ -80,7 +76,7 @@ def measure(case, frac: float, quality: str) -> dict:
         "off": int((off > 1e-9 * valid.extent).sum()),
         "on": len(off),
         "off_max": float(off.max() / s),
-        "median_edge": float(length[order][min(half, len(order) - 1)] / s),
+        "median_edge": boundary_size(mesh) / s,
         "seconds": took,
     }
 
