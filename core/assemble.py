@@ -45,7 +45,7 @@ from .transitions import (
 
 if TYPE_CHECKING:
     from .level import LevelCut, MeshJob
-    from .zones import Zones
+    from .zonemap import Zones
 
 
 class Refined(NamedTuple):

@@ -42,10 +42,13 @@ class Reason(Enum):
 
 @dataclass(frozen=True)
 class Conflict:
-    """One reason the cells are too coarse, at the places ``where (k, 2)``."""
+    """One reason the cells are too coarse, at the places ``where (k, 2)``; ``depth``: the
+    depth it was found at where one failure names several (the transitions' angles are
+    checked at every border at once), else None (the failure's)."""
 
     reason: Reason
     where: np.ndarray
+    depth: int | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "where", np.asarray(self.where, np.float64).reshape(-1, 2))
@@ -92,6 +95,14 @@ class Attempt(Generic[T]):
     def first_place(self) -> np.ndarray:
         """``(2,)``: the first place of the first conflict."""
         return self.conflicts[0].where[0]
+
+    def by_depth(self) -> list[Attempt[T]]:
+        """This failure as one per depth its conflicts were found at (a conflict's own depth,
+        else this failure's), in the order they first appear."""
+        groups: dict[int | None, list[Conflict]] = {}
+        for c in self.conflicts:
+            groups.setdefault(self.depth if c.depth is None else c.depth, []).append(c)
+        return [Attempt(None, tuple(cs), d) for d, cs in groups.items()]
 
     def places(self) -> np.ndarray:
         """``(k, 2)``: every place of every conflict."""

@@ -44,7 +44,7 @@ from .spokes import Spokes, Stars, spokes
 
 if TYPE_CHECKING:
     from .memo import Memo
-    from .zones import CutZone
+    from .zonemap import CutZone
 
 
 @dataclass(frozen=True)
@@ -136,7 +136,7 @@ def cut(
     in other bands (``bands.py``), so a closed one that crosses none of these cells is not a
     loop inside a cell, and one that crosses a side fails the cut (``OTHER_BAND``: the bands
     are too close to have two sizes). ``pre`` is step 1 already done (``side_crossings`` of the
-    same corners; its cells replace ``cells``). ``zone`` (``zones.CutZone``) says which cells
+    same corners; its cells replace ``cells``). ``zone`` (``zonemap.CutZone``) says which cells
     this cut may mesh, which it must subdivide although they are neither cut nor deformed, and
     on which sides the middle is a node of the polygons; with it, curves may leave into another
     depth's cells. ``widest_part`` is the widest angle the variant allows a quad at a kept

@@ -53,7 +53,7 @@ from .subdivide import folded_polygons
 from .tilt import paper_bound_preview, tilt_rounds
 
 if TYPE_CHECKING:
-    from .zones import CutZone
+    from .zonemap import CutZone
 
 #: How many times a cut whose chords pass too close to cell corners is retried at the same size,
 #: with those chords added to the repelling geometry, before the size is halved.
@@ -98,7 +98,7 @@ class LevelPart:
     """What one depth cuts: ``cells (k, 2)`` near its curves, its ``kept (V,) bool`` vertices
     and isolated ``points (p, 2)``, the ``chains (n_chains,) bool`` whose closed loops it
     meshes, the free ends ``tips (t, 2)`` of hanging curves, the chains the paper variant's
-    preview may see (None: any), and the zone (``zones.CutZone``, None for bands)."""
+    preview may see (None: any), and the zone (``zonemap.CutZone``, None for bands)."""
 
     cells: np.ndarray
     kept: np.ndarray
@@ -110,7 +110,7 @@ class LevelPart:
 
 
 class Scope(Protocol):
-    """Which part of the curves a depth meshes (``bands.BandScope``, ``zones.ZoneScope``)."""
+    """Which part of the curves a depth meshes (``bands.BandScope``, ``zonemap.ZoneScope``)."""
 
     def part(self, job: MeshJob, grid: Grid, d: int) -> LevelPart: ...
 

@@ -41,7 +41,8 @@ from .memo import Memo
 from .mesh import QuadMesh, border_edges_of
 from .options import Settings, StageTimer, estimated_quads, quads_for
 from .sizing import item_depths
-from .zones import Zones, ZoneScope, angle_misses, mesh_by_zones
+from .zonemap import Zones, ZoneScope
+from .zones import angle_misses, mesh_by_zones
 
 
 def quad_mesh(

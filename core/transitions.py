@@ -31,7 +31,7 @@ from .templates import TEMPLATES
 
 if TYPE_CHECKING:
     from .level import LevelCut
-    from .zones import Zones
+    from .zonemap import Zones
 
 #: Where depth d meets depth d + 1, nodes of the two cuts that lie within this many finest cell
 #: sizes of each other are one node (a crossing computed on a coarse side and on its fine half
@@ -309,7 +309,8 @@ def transition_angle_conflicts(
 ) -> Attempt[None]:
     """Where two depths meet, the quads of the cells on either side of the border must keep
     the angles the same quads have elsewhere (``tol.transition_bounds``); where they do not,
-    a ``TRANSITION_ANGLE`` conflict at their centres, at the finer depth, so that the zone
+    a ``TRANSITION_ANGLE`` conflict at their centres, at the finer depth (each border's its
+    own: ``Conflict.depth``), so that the zone
     grows outwards there (to where the curves are calmer) or, past ``ZONE_SHARE`` of its
     band, its whole band refines as without zones."""
     corners = vertices[quads]
@@ -320,6 +321,7 @@ def transition_angle_conflicts(
     bad = (ang.min(axis=1) < lo - 1e-9) | (ang.max(axis=1) > hi + 1e-9)
     if not bad.any():
         return Attempt.made(None)
+    conflicts = []
     for e in range(1, zones.depths):
         coarse = base.halved(e - 1)
         refined = zones.refined[e - 1]
@@ -330,5 +332,8 @@ def transition_angle_conflicts(
         cells = coarse.cell_of(centre[bad])
         here = np.isin(pack(cells[:, 0], cells[:, 1]), ring)
         if here.any():
-            return Attempt.failed(Conflict(Reason.TRANSITION_ANGLE, centre[bad][here]), depth=e)
-    return Attempt.made(None)
+            conflicts.append(Conflict(Reason.TRANSITION_ANGLE, centre[bad][here], depth=e))
+    if not conflicts:
+        return Attempt.made(None)
+    # Every border at once: each one found alone cost a round (recut and assembly) of its own.
+    return Attempt.failed(*conflicts, depth=conflicts[0].depth)

@@ -1,42 +1,20 @@
-"""Local refinement: zones of finer cells where the curves need them, and the transitions.
+"""Local refinement: the rounds that refine zones of finer cells where the curves need them.
 
-The paper refines the quadtree until every cut is resolved, and its constraint C1 (docs/design.md section 0) keeps
-every midpoint-subdivided cell at one level, so its refinement is global along the boundary.
-Here the cells of depth d (cell size s / 2**d) that hold an unresolved place are *refined*:
-they, and the cells around them, are cut at depth d + 1 instead (``Zones``). Each depth is cut on
-its own lattice, which nests in the finest one; where depth d meets depth d + 1 the two cuts
-must conform, which takes three rules (docs/design.md section 6):
-
-1. *Pinned corners.* The finer cut's corners on the zone's border are not repelled: a coarse
-   lattice corner keeps the coarse cut's position, the middle M of a coarse side sits exactly
-   between that side's two (moved) ends. The two cuts then see the same straight sides, so a
-   curve crosses a border side at the same point in both (``transitions.matched_nodes`` gives them one key).
-2. *Subdivided on both sides.* Every cell beside the border is subdivided, on either side
-   (``CutZone.subdivided``), so every border side has subdivided polygons on both of its sides.
-3. *Templates on the coarse quads.* On the coarse side, M is the midpoint node of the piece of
-   the border side that holds it (``cut`` with ``CutZone.transition_sides``); on the fine side,
-   the two fine pieces have their own midpoints, which would hang on the coarse quads. The two
-   coarse quads that meet at M (``[v, M, c, m]`` and ``[v', m', c, M]``, with c the polygon's
-   centre) are each split by the two-refinement template for two adjacent split sides (section 0):
-   the border half-side at its fine midpoint, the shared edge M–c at its middle. Both quads then
-   have two adjacent split sides (four where a quad has M on two sides), so no parity problem
-   remains and the result is conforming (``transitions.py``). A cut quad is far from the
-   square the template is drawn for, so each template's centre is placed where its pieces'
-   worst angle is best, and the assembly holds the quads beside a border to
-   the bounds the same quads keep elsewhere (``tolerances.transition_bounds``): where they miss
-   them, the zone grows outwards, to where the curves are calmer.
-
-Zones nest with a margin: every cell within two cells of a refined cell is itself at that depth
-or deeper, so depths that are two apart never touch and the subdivided rings on either side of a
-border never coincide.
+A zone (``zonemap.Zones``: the cells each depth meshes, and the three rules that make two
+depths' cuts conform at a border, docs/design.md section 6a) starts at the places the unrefined
+cut could not resolve; each round refines every place the last one named, at every depth it
+names — one halving deeper, or, where a border did not work out, wider — and cuts again the
+depths whose part changed (``mesh_by_zones``). Before cutting, the zone grows where the cut is
+known to fail at a border (``widened_before_cutting``), with the paper variant also over the
+kept vertices a border would demote but whose chords a probe finds do not carry the curve
+(``probe.undemotable``). Where zones do not pay (another kind of conflict, a zone over most of
+its band, the variant's rounds run out), whole bands refine instead (``bands.py``).
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
@@ -48,22 +26,16 @@ from .bands import bands_of
 from .conflicts import Attempt, Conflict, Reason
 from .curves import Curves
 from .geometry import corner_angles
-from .keys import cell_keys, cells_around, dilate, grid_key, key_cells, pack
-from .level import LevelCut, LevelPart, MeshJob, cut_depths, straddles_border
+from .level import MeshJob, cut_depths, straddles_border
 from .mesh import CUT, DEFORMED, TRANSITION
 from .options import estimated_quads
+from .probe import undemotable
 from .quadtree import Grid
-from .repel import CornerPositions, curve_clearance
+from .repel import curve_clearance
+from .zonemap import ZONE_POLICY, Zones, ZoneScope, demoted_at_borders
 
 log = logging.getLogger(__name__)
 
-#: Cells within this many cells of a refined cell are refined with it (a refined place is
-#: resolved with some room around it), and the margin that keeps zones nested.
-ZONE_RING = 2
-
-#: Rounds of zone refinement (each recuts the depths that changed) before whole bands refine
-#: instead: a place zones resolve takes 2-4 (one per halving, one or two to widen a border).
-LOCAL_ROUNDS = 12
 
 #: A zone whose border does not work out somewhere grows this many coarse cells outwards there.
 WIDEN_RING = 2
@@ -75,238 +47,6 @@ WIDEN_RING = 2
 STALE_ROUNDS = 2
 
 
-@dataclass(frozen=True)
-class ZonePolicy:
-    """What refines in zones with one quality variant: the conflict ``reasons`` zones handle
-    (any other goes to bands), and whether a kept vertex whose Fig. 6 block would straddle a
-    zone border is demoted there (``demote_at_borders``, carried by chords) instead of the
-    zone growing over its block."""
-
-    reasons: tuple[Reason, ...]
-    demote_at_borders: bool
-
-
-#: The paper variant refines every conflict kind in zones (issue 16 item 1): its bound at a
-#: demoted vertex is the cut quads' own, which the angle check holds (``angle_misses``), so a
-#: border may pass between two kept vertices' blocks; growing the zone over each block it met
-#: made zones percolate along shorelines with a corner every two cells, and bands refine
-#: whole shorelines. The tilt variant keeps [45°, 135°] at every corner, which a chord through
-#: a demoted corner does not (the text at 1/50 with tilt: 7 quads out of it instead of 0), so
-#: it keeps its corners and its zones only for narrow places — two curve pieces closer than a
-#: cell, loops smaller than one — and its angle misses (docs/design.md section 6a).
-ZONE_POLICY = {
-    "paper": ZonePolicy(tuple(Reason), demote_at_borders=True),
-    "tilt": ZonePolicy(
-        (Reason.CLOSE_CURVES, Reason.LOOP_IN_CELL, Reason.ANGLE_BOUND), demote_at_borders=False
-    ),
-}
-
-_SIDES = ((0, -1), (1, 0), (0, 1), (-1, 0))  # S, E, N, W neighbours
-
-
-def _dilated(keys: np.ndarray, ring: int) -> np.ndarray:
-    """Keys of every cell within ``ring`` (Chebyshev) of the cells ``keys``."""
-    if len(keys) == 0:
-        return keys
-    return dilate(key_cells(keys), ring, np.iinfo(np.int32).max)
-
-
-@dataclass(frozen=True)
-class CutZone:
-    """What the cut at one depth may do (``cut.cut``'s ``zone``).
-
-    ``allowed(cells (k, 2)) -> (k,) bool``: the cells this depth meshes; ``subdivided``: keys
-    of cells it subdivides even when they are neither cut nor deformed (beside a border);
-    ``transition_sides``: doubled-lattice keys of its sides with finer cells across.
-    """
-
-    allowed: Callable[[np.ndarray], np.ndarray]
-    subdivided: np.ndarray
-    transition_sides: np.ndarray
-
-
-@dataclass(frozen=True)
-class Zones:
-    """``refined[d]``: sorted keys of the depth-d cells that are cut at depth d + 1 instead."""
-
-    refined: tuple = ()
-
-    @property
-    def depths(self) -> int:
-        return len(self.refined) + 1
-
-    def refined_at(self, d: int) -> np.ndarray:
-        """Sorted keys of the depth-d cells cut at depth d + 1 (none past the finest)."""
-        return self.refined[d] if d < len(self.refined) else np.zeros(0, np.int64)
-
-    def signature(self, d: int) -> tuple:
-        """What the cut at depth d depends on, besides the coarser depths' cuts."""
-        above = self.refined_at(d - 1).tobytes() if d else b""
-        return (above, self.refined_at(d).tobytes())
-
-    def in_region(self, d: int, cells: np.ndarray) -> np.ndarray:
-        """``(k,) bool``: depth-d cells inside the area meshed at depth d or deeper."""
-        cells = np.asarray(cells, np.int64).reshape(-1, 2)
-        if d == 0:
-            return np.ones(len(cells), bool)
-        return np.isin(pack(cells[:, 0] >> 1, cells[:, 1] >> 1), self.refined_at(d - 1))
-
-    def active(self, d: int, cells: np.ndarray) -> np.ndarray:
-        """``(k,) bool``: depth-d cells meshed at depth d."""
-        cells = np.asarray(cells, np.int64).reshape(-1, 2)
-        return self.in_region(d, cells) & ~np.isin(cell_keys(cells), self.refined_at(d))
-
-    def depth_at(self, cells_finest: np.ndarray, finest: int) -> np.ndarray:
-        """``(k,)``: the depth that meshes each finest-depth cell."""
-        cells_finest = np.asarray(cells_finest, np.int64).reshape(-1, 2)
-        out = np.zeros(len(cells_finest), np.int64)
-        for d in range(1, min(self.depths, finest + 1)):
-            shift = finest - d
-            here = self.in_region(d, cells_finest >> shift)
-            out[here] = d
-        return out
-
-    def cut_zone(self, d: int) -> CutZone:
-        refined = self.refined_at(d)
-        subdivided, sides = [], []
-        # Outer ring: this depth's cells beside its refined cells, and the sides between.
-        rc = key_cells(refined)
-        for ox, oy in _SIDES:
-            nb = rc + (ox, oy)
-            ok = self.active(d, nb)
-            subdivided.append(cell_keys(nb[ok]))
-            x2, y2 = 2 * rc[ok, 0] + 1 + ox, 2 * rc[ok, 1] + 1 + oy
-            sides.append(grid_key(x2, y2))
-        # Inner ring: this depth's cells beside the coarser depth's cells.
-        if d >= 1:
-            inner = self._border_cells(d)
-            subdivided.append(cell_keys(inner[self.active(d, inner)]))
-
-        def allowed(cells, d=d):
-            return self.active(d, cells)
-
-        return CutZone(
-            allowed=allowed,
-            subdivided=(
-                np.unique(np.concatenate(subdivided)) if subdivided else np.zeros(0, np.int64)
-            ),
-            transition_sides=np.unique(np.concatenate(sides)) if sides else np.zeros(0, np.int64),
-        )
-
-    def _border_cells(self, d: int) -> np.ndarray:
-        """``(k, 2)``: depth-d cells of the region beside a cell outside it."""
-        parents = key_cells(self.refined_at(d - 1))
-        kids = np.concatenate([2 * parents + (a, b) for a in (0, 1) for b in (0, 1)])
-        border = np.zeros(len(kids), bool)
-        for ox, oy in _SIDES:
-            border |= ~self.in_region(d, kids + (ox, oy))
-        return kids[border]
-
-    def border_corners(self, d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The depth-d lattice corners on the border with depth d − 1: ``(k, 2)`` corners and,
-        per corner, the two depth-(d − 1) lattice corners whose middle it is (the same one
-        twice for a coarse corner)."""
-        rc = key_cells(self.refined_at(d - 1))
-        ends_a, ends_b = [], []
-        for ox, oy in _SIDES:
-            nb = rc + (ox, oy)
-            out = ~np.isin(cell_keys(nb), self.refined_at(d - 1))
-            c = rc[out]
-            # The side of c facing (ox, oy), as its two lattice corners.
-            if (ox, oy) == (0, -1):
-                a, b = c, c + (1, 0)
-            elif (ox, oy) == (1, 0):
-                a, b = c + (1, 0), c + (1, 1)
-            elif (ox, oy) == (0, 1):
-                a, b = c + (0, 1), c + (1, 1)
-            else:
-                a, b = c, c + (0, 1)
-            ends_a.append(a)
-            ends_b.append(b)
-        a = np.concatenate(ends_a)
-        b = np.concatenate(ends_b)
-        corner = np.concatenate([2 * a, a + b, 2 * b])
-        pa = np.concatenate([a, a, b])
-        pb = np.concatenate([a, b, b])
-        _, first = np.unique(cell_keys(corner), return_index=True)
-        return corner[first], pa[first], pb[first]
-
-    def refine(self, d: int, cells: np.ndarray, ring: int = ZONE_RING) -> Zones:
-        """Zones with the depth-d ``cells (k, 2)`` and the cells within ``ring`` of them
-        refined."""
-        cells = np.asarray(cells, np.int64).reshape(-1, 2)
-        add = _dilated(cell_keys(cells), ring)
-        add = add[self.active(d, key_cells(add))]
-        refined = [*self.refined] + [np.zeros(0, np.int64)] * (d + 1 - len(self.refined))
-        refined[d] = np.union1d(refined[d], add)
-        # Nesting: every cell within ZONE_RING of a refined cell is in the region of its depth.
-        for e in range(len(refined) - 1, 0, -1):
-            need = key_cells(_dilated(refined[e], ZONE_RING))
-            refined[e - 1] = np.union1d(refined[e - 1], cell_keys(need >> 1))
-        while refined and len(refined[-1]) == 0:
-            refined.pop()
-        return Zones(tuple(refined))
-
-    def same_as(self, other: Zones) -> bool:
-        """Whether ``other`` refines the same cells."""
-        return len(self.refined) == len(other.refined) and all(
-            np.array_equal(a, b) for a, b in zip(self.refined, other.refined)
-        )
-
-    def near_border(self, d: int, cells: np.ndarray) -> np.ndarray:
-        """``(k,) bool``: depth-d cells within ZONE_RING cells of the coarser depth's cells."""
-        cells = np.asarray(cells, np.int64).reshape(-1, 2)
-        if d == 0:
-            return np.zeros(len(cells), bool)
-        around = cells_around(cells, ZONE_RING)
-        inside = self.in_region(d, around).reshape(len(cells), (2 * ZONE_RING + 1) ** 2)
-        return ~inside.all(axis=1)
-
-
-@dataclass(frozen=True)
-class ZoneScope:
-    """What one depth cuts with zones: the cells ``zones`` meshes at it; ``coarser`` is the
-    cut of the depth above (None at depth 0), whose border corners this one keeps."""
-
-    zones: Zones
-    coarser: LevelCut | None
-
-    def part(self, job: MeshJob, grid: Grid, d: int) -> LevelPart:
-        """Depth d's curves and cells: the curves in its zone, the kept vertices and points in
-        its cells; a closed chain is a loop inside one cell only if it starts in one of them
-        (otherwise another depth meshes it); curves may leave into another depth's cells."""
-        curves, s = job.curves, grid.size
-        zone = self.zones.cut_zone(d)
-        if d == 0:
-            near = np.arange(len(curves.starts))
-        else:  # only the curves in the finer zone
-            zc = key_cells(self.zones.refined[d - 1])
-            lo = job.base.origin + zc * (2.0 * s)
-            boxes = shapely.box(lo[:, 0], lo[:, 1], lo[:, 0] + 2.0 * s, lo[:, 1] + 2.0 * s)
-            near = np.unique(job.tree.query(boxes, predicate="dwithin", distance=s)[1])
-        on_seg = np.zeros(len(curves.starts), bool)
-        on_seg[near] = True
-        cells = job.near_cells(grid, on_seg)
-        cells = cells[zone.allowed(cells)]
-        kept = job.kept(s).copy()
-        kept[kept] = zone.allowed(grid.cell_of(curves.xy[kept]))
-        kept[demoted_at_borders(job, self.zones, d)] = False
-        points = np.reshape(job.dom.points, (-1, 2))
-        points = points[zone.allowed(grid.cell_of(points))] if len(points) else points
-        chains = zone.allowed(grid.cell_of(curves.xy[curves.first_vertex]))
-        return LevelPart(cells, kept, points, chains, curves.xy[curves.tip], None, zone)
-
-    def border_pins(self, d: int) -> tuple[np.ndarray, np.ndarray]:
-        """The corners of depth d on its border with depth d − 1 and where they stay: a coarse
-        lattice corner where the coarser cut put it, a coarse side's middle exactly between
-        that side's ends (rule 1)."""
-        if d == 0:
-            return np.zeros(0, np.int64), np.zeros((0, 2))
-        corner, a, b = self.zones.border_corners(d)
-        at = CornerPositions(self.coarser.grid, self.coarser.moved)
-        return pack(corner[:, 0], corner[:, 1]), (at(a) + at(b)) / 2.0
-
-
 def mesh_by_zones(
     job: MeshJob, first: Attempt, failure: Attempt, best: Refined | None = None
 ) -> Refined | None:
@@ -314,7 +54,7 @@ def mesh_by_zones(
     transitions keep their angles and the cut quads keep the variant's bound
     (``angle_misses``), in either quality variant. None where zones do not pay off (logged):
     another kind of conflict (``ZONE_POLICY``), a zone over ``ZONE_SHARE`` of its band, more
-    than ``LOCAL_ROUNDS`` rounds, or a place refining does not change; whole bands refine
+    than the variant's ``ZonePolicy.rounds``, or a place refining does not change; whole bands refine
     instead.
 
     A mesh that only misses the angle bound somewhere is kept (``best``: the unrefined one to
@@ -322,7 +62,8 @@ def mesh_by_zones(
     answer, never a refusal. Refining for misses goes on until ``STALE_ROUNDS`` rounds in a row
     leave no fewer of them (a miss that halvings do not remove is not the cells' size: two
     curves meeting at a small angle just outside a kept vertex's block, say)."""
-    reasons = ZONE_POLICY[job.settings.quality].reasons
+    policy = ZONE_POLICY[job.settings.quality]
+    reasons = policy.reasons
     if not all(c.reason in reasons for c in failure.conflicts):
         return best or _use_bands(f"{failure.reason} (not a place zones refine)")
     misses = len(failure.places()) if best is not None else math.inf
@@ -330,7 +71,7 @@ def mesh_by_zones(
     cuts = {0: ((zones.signature(0), id(None)), first)}
     levels = [first.value] if first.ok else []
     stale = 0
-    for _round in range(LOCAL_ROUNDS):
+    for _round in range(policy.rounds):
         zones = refined_zones(job, zones, failure)
         if zones is None:
             return best
@@ -366,7 +107,7 @@ def mesh_by_zones(
             misses = left
             if failure.ok:
                 return best
-    return best or _use_bands(f"not resolved after {LOCAL_ROUNDS} rounds of zones")
+    return best or _use_bands(f"not resolved after {policy.rounds} rounds of zones")
 
 
 def angle_misses(job: MeshJob, mesh) -> Attempt[None]:
@@ -424,8 +165,8 @@ def _use_bands(why: str) -> None:
 
 
 def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Zones | None:
-    """``zones`` with the places of ``failure`` refined: the cells around them, and
-    ``ZONE_RING`` more, one halving deeper.
+    """``zones`` with the places of ``failure`` refined, at every depth it names
+    (``Attempt.by_depth``): the cells around them, and ``ZONE_RING`` more, one halving deeper.
 
     A conflict within ``ZONE_RING`` cells of a coarser depth is a transition that did not work
     out there: the zone grows outwards instead of going deeper. None (bands instead, which
@@ -434,19 +175,13 @@ def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Zones | None:
     ``min_size`` or ``max_elements``."""
     base, curves = job.base, job.curves
     reason, where = failure.reason, failure.first_place
-    at, at_depth = failure.places(), failure.depth
-    if at_depth is None:
-        finest = zones.depths - 1
-        depth_of = zones.depth_at(base.halved(finest).cell_of(at), finest)
-        at_depth = int(depth_of.max())
-        at = at[depth_of == at_depth]
-    cells = base.halved(at_depth).cell_of(at)
-    border = zones.near_border(at_depth, cells)
-    deeper = grown_at(zones, at_depth, cells)
-    fix = at_depth - 1 if border.any() else at_depth
-    fix_grid = base.halved(fix)
-    if zone_share(job, deeper, fix, at) > tol.ZONE_SHARE:
-        return _use_bands(f"a zone would cover most of its band at size {fix_grid.size:.6g}")
+    deeper, widened = zones, []
+    for part in failure.by_depth():
+        deeper, fix, at, border = _refined_at(job, zones, deeper, part)
+        widened.append(border.all())
+        if zone_share(job, deeper, fix, at) > tol.ZONE_SHARE:
+            size = base.halved(fix).size
+            return _use_bands(f"a zone would cover most of its band at size {size:.6g}")
     if deeper.same_as(zones):
         return _use_bands(f"refining does not change the cells near {where} ({reason})")
     finest = deeper.depths - 1
@@ -457,20 +192,37 @@ def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Zones | None:
     if finer > settings.max_elements or base.size / 2.0**finest < settings.min_size * (1.0 - 1e-12):
         return _use_bands("past min_size or max_elements")
     log.info(
-        "not resolved at size %.6g near %s (%s); %s",
-        base.size / 2.0**at_depth,
+        "not resolved near %s (%s); %s",
         where,
         reason,
-        "refining there" if (~border).any() else "widening the finer zone there",
+        "widening the finer zone there" if all(widened) else "refining there",
     )
     return deeper
 
 
-def grown_at(zones: Zones, d: int, cells: np.ndarray) -> Zones:
+def _refined_at(job: MeshJob, zones: Zones, deeper: Zones, failure: Attempt):
+    """``deeper`` refined at the places of ``failure`` (found at one depth, or after joining:
+    then at the deepest depth that meshes one of them), judged on ``zones`` (before this
+    round's refinement): ``(zones, the depth fixed, the places, which lie at a border)``."""
+    base = job.base
+    at, at_depth = failure.places(), failure.depth
+    if at_depth is None:
+        finest = zones.depths - 1
+        depth_of = zones.depth_at(base.halved(finest).cell_of(at), finest)
+        at_depth = int(depth_of.max())
+        at = at[depth_of == at_depth]
+    cells = base.halved(at_depth).cell_of(at)
+    border = zones.near_border(at_depth, cells)
+    deeper = grown_at(deeper, at_depth, cells, border)
+    fix = at_depth - 1 if border.any() else at_depth
+    return deeper, fix, at, border
+
+
+def grown_at(zones: Zones, d: int, cells: np.ndarray, border=None) -> Zones:
     """``zones`` refined at the depth-``d`` ``cells``: one halving deeper there, or, within
-    ``ZONE_RING`` of a coarser depth (a border that does not work out), ``WIDEN_RING`` coarse
-    cells outwards."""
-    border = zones.near_border(d, cells)
+    ``ZONE_RING`` of a coarser depth (a border that does not work out; ``border (k,) bool``
+    where that was judged on other zones), ``WIDEN_RING`` coarse cells outwards."""
+    border = zones.near_border(d, cells) if border is None else border
     grown = zones.refine(d, cells[~border]) if (~border).any() else zones
     if border.any():
         grown = grown.refine(d - 1, cells[border] >> 1, WIDEN_RING)
@@ -503,9 +255,13 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64)
         for e in range(grown.depths):
             grid = base.halved(e)
             kept = job.kept(grid.size)
-            if ZONE_POLICY[job.settings.quality].demote_at_borders:
+            demotes = ZONE_POLICY[job.settings.quality].demote_at_borders
+            if demotes:
                 kept = kept & job.curves.fixed
-            block = grid.cell_of(np.concatenate([job.curves.xy[kept], points]))
+            at = [job.curves.xy[kept], points]
+            if demotes:
+                at.append(job.curves.xy[undemotable(job, e, demoted_at_borders(job, grown, e))])
+            block = grid.cell_of(np.concatenate(at))
             block = block[grown.active(e, block)]
             split = straddles_border(partial(grown.active, e), block)
             if split.any():
@@ -514,26 +270,6 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64)
             break
         zones = grown
     return zones
-
-
-def demoted_at_borders(job: MeshJob, zones: Zones, d: int) -> np.ndarray:
-    """With the paper variant (``ZONE_POLICY``): indices of the vertices kept at depth ``d``'s
-    size, in its cells, whose Fig. 6 block would straddle a border of ``zones``: they are not
-    corners at this depth but carried by chords, like the other detail below the cell
-    (docs/design.md section 5c). A border can then pass between two kept vertices' blocks,
-    where growing the zone over each block it meets made it percolate along a shoreline with
-    a corner every two cells (Skye's first zone of 75 cells grew to 2,021). Junctions and
-    points on a curve are never demoted: the zone grows over their blocks
-    (``widened_before_cutting``)."""
-    if not zones.refined or not ZONE_POLICY[job.settings.quality].demote_at_borders:
-        return np.zeros(0, np.int64)
-    grid = job.base.halved(d)
-    curves = job.curves
-    idx = np.flatnonzero(job.kept(grid.size) & ~curves.fixed)
-    block = grid.cell_of(curves.xy[idx])
-    mine = zones.active(d, block)
-    idx, block = idx[mine], block[mine]
-    return idx[straddles_border(partial(zones.active, d), block)]
 
 
 def zone_share(job: MeshJob, zones: Zones, d: int, at: np.ndarray) -> float:

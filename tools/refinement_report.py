@@ -178,7 +178,7 @@ def corners() -> None:
     from core.level import cut_level
     from core.options import Settings, StageTimer
     from core.pipeline import mesh_job
-    from core.zones import Zones, ZoneScope
+    from core.zonemap import Zones, ZoneScope
 
     defaults = dict(repel="grid", delta=0.25, grading=1, sharp_angle=30.0, quality="paper")
     defaults.update(refinement="auto", min_size=None, max_size=None, size_field=None)

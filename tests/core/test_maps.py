@@ -6,12 +6,12 @@ vertex of these turns by more than 30° somewhere, so they are cornery at every 
 detail below a cell is carried by chords, and what refines is what the topology forces (pieces
 closer than a cell) and what a valid mesh needs (folds, tight bends at the cell's scale).
 
-The tests assert what a user relies on: no refusal, a valid mesh with its regions, and the size
-asked — half of the boundary length (length-weighted median) on edges of 0.35–0.65 of it, an
-unrefined mesh's edges being about half a cell. The sizes where refinement still covers most of
-the shore (the zone rounds run out, each recutting whole depths, and bands refine the rest)
-are marked as expected failures, strictly: they are issue 16's open work, and a change that
-makes one pass says so.
+The tests assert what a user relies on: no refusal, a valid mesh with its regions, refinement
+in zones over part of the shore only, and the size asked — half of the boundary length
+(length-weighted median) on edges of 0.35–0.65 of it, an unrefined mesh's edges being about
+half a cell. The sizes whose boundary is still finer than that (more of the shore refined, or
+the kept corners splitting the unrefined chords) are marked as expected failures, strictly:
+they are issue 16's open work, and a change that makes one pass says so.
 """
 
 from __future__ import annotations
@@ -30,17 +30,17 @@ from .invariants import assert_valid_mesh
 MAPS = Path(__file__).resolve().parent.parent / "data" / "maps"
 
 #: The map sizes (extent / k) whose boundary does not yet reach the asked size, and why
-#: (docs/design.md section 6a, session 18).
-ROUNDS_RUN_OUT = "issue 16: the zone rounds run out and bands refine the whole shore"
+#: (docs/design.md section 6a, session 19): every one meshes in zones, but where 20-43 % of
+#: the shore is refined, or where a kept corner every cell or two splits the unrefined chords
+#: (85 % of Skye's shore lies within a cell of one at extent / 320), the median boundary edge
+#: is 0.25-0.32 of the size.
+SPLIT_BY_CORNERS = "issue 16: kept corners split the unrefined chords: the median edge is"
 NOT_YET_LOCAL = {
-    ("skye_f", 80): ROUNDS_RUN_OUT,
-    ("skye_f", 320): (
-        "issue 16: meshed in zones with 8 % of the shore refined, but 1,632 kept corners split "
-        "the unrefined chords (a quarter of the boundary on edges below 0.2 s): 0.32"
-    ),
-    ("hispaniola_h", 80): ROUNDS_RUN_OUT,
-    ("hispaniola_h", 160): ROUNDS_RUN_OUT,
-    ("hispaniola_h", 320): ROUNDS_RUN_OUT,
+    ("skye_f", 80): f"{SPLIT_BY_CORNERS} 0.25 s, 43 % of the shore refined",
+    ("skye_f", 320): f"{SPLIT_BY_CORNERS} 0.32 s, 8 % of the shore refined",
+    ("hispaniola_h", 80): f"{SPLIT_BY_CORNERS} 0.27 s, 39 % of the shore refined",
+    ("hispaniola_h", 160): f"{SPLIT_BY_CORNERS} 0.29 s, 28 % of the shore refined",
+    ("hispaniola_h", 320): f"{SPLIT_BY_CORNERS} 0.32 s, 21 % of the shore refined",
 }
 
 #: The regions each map has: Skye is one island, Hispaniola two countries.
@@ -65,6 +65,17 @@ def test_a_real_map_meshes_validly_with_its_regions(name, k):
     domain, mesh = _mesh(name, k)
     assert_valid_mesh(mesh, domain)
     assert len(np.unique(mesh.regions)) == REGIONS[name]
+
+
+@pytest.mark.parametrize(("name", "k"), CASES)
+def test_a_real_map_refines_only_part_of_its_shore(name, k):
+    """Zones, not whole shorelines: less than half of the curves' length is meshed finer than
+    the size asked, and the quads stay within three times the estimate at that size (by
+    bands, before session 19: 6.7 times on Skye at extent / 80, 12.9 on Hispaniola)."""
+    domain, mesh = _mesh(name, k)
+    assert mesh.stats.get("refinement") in (None, "zones")
+    assert mesh.stats["refined_length"] < 0.5 * mesh.stats["curve_length"]
+    assert mesh.n_quads < 3.0 * core.estimate_elements(domain, domain.extent / k)
 
 
 @pytest.mark.parametrize(

@@ -370,7 +370,7 @@ def test_a_kinked_shoreline_refines_only_around_its_narrow_place(seed):
     """A shoreline with a kept corner every cell or two and one narrow place (a hole near it):
     with the paper variant the zone around the narrow place stays there — the kept vertices
     whose Fig. 6 block its border would cut through are carried by chords at that depth
-    (``zones.demoted_at_borders``) instead of the zone growing over block after block along the
+    (``zonemap.demoted_at_borders``) instead of the zone growing over block after block along the
     shore (before: 0.83-1.0 of the curves' length meshed finer, by bands or zones) — and the
     mesh keeps every invariant and the paper variant's bound on cornered outlines (its kinks
     turn by at most about 60°, so no input angle is below it)."""
@@ -407,3 +407,68 @@ def test_a_border_side_without_its_fine_midpoint_is_a_conflict_not_a_crash():
     fine = (np.array([NONGRID + 50]), np.array([[0.5, 0.0]]))
     got = transition_quads(keys[None], keys[1:2], position, fine, 1e-9, 100)
     assert len(got.missing) == 0 and len(got.quads) > 1
+
+
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(
+    outer=st.tuples(st.floats(0.05, 0.95), st.floats(0.05, 0.95)),
+    inner=st.tuples(st.floats(0.05, 0.95), st.floats(0.05, 0.95)),
+)
+def test_transition_angles_are_reported_at_every_border_at_once(outer, inner):
+    """A sliver beside each of two nested borders (depth 0 | 1 and depth 1 | 2) is one
+    failure naming both, each place with the depth of its border (``Conflict.depth``), which
+    the zone rounds refine in one round (``Attempt.by_depth``): before, the check stopped at
+    the first border, and each border cost a round of its own (recut and assembly)."""
+    from core.conflicts import Reason
+    from core.keys import cell_keys
+    from core.mesh import CUT
+    from core.quadtree import Grid
+    from core.transitions import transition_angle_conflicts
+    from core.zonemap import Zones
+
+    def block(lo, hi):
+        x, y = np.meshgrid(np.arange(lo, hi), np.arange(lo, hi), indexing="ij")
+        return np.sort(cell_keys(np.column_stack([x.ravel(), y.ravel()])))
+
+    base = Grid(origin=np.zeros(2), size=1.0, levels=6)
+    zones = Zones((block(2, 10), block(8, 12)))  # depth-1 cells 8..11: parents 4..5
+    # A sliver (18.4° and 161.6°) in a depth-0 cell just outside the depth-1 zone, and one in
+    # a depth-1 cell just outside the depth-2 zone (and away from the first border).
+    sliver = np.array([[0.0, 0.0], [1.0, 0.0], [1.3, 0.1], [0.3, 0.1]]) * 0.2
+    at = np.array([[1.0 + outer[0], 5.0 + outer[1]], [(7.0 + inner[0]) / 2, (9.0 + inner[1]) / 2]])
+    vertices = np.concatenate([sliver - sliver.mean(axis=0) + p for p in at])
+    quads = np.arange(8).reshape(2, 4)
+    got = transition_angle_conflicts(base, zones, vertices, quads, np.full(2, CUT), 0.25)
+    assert not got.ok and {c.reason for c in got.conflicts} == {Reason.TRANSITION_ANGLE}
+    parts = {p.depth: p.places() for p in got.by_depth()}
+    assert sorted(parts) == [1, 2]
+    np.testing.assert_allclose(parts[1], at[:1])
+    np.testing.assert_allclose(parts[2], at[1:])
+
+
+@settings(max_examples=5, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000), size=st.sampled_from([0.05, 0.1]))
+def test_tilt_on_a_kinked_shoreline_keeps_the_paper_bound_outside_kept_corners(seed, size):
+    """Issue 16 item 6: where the tilt variant cannot reach [45°, 135°] on a kinked shoreline
+    (a corner every cell or two, a hole near it), it still holds the paper variant's
+    [26.57°, 153.43°] outside the kept corners' cells: every quad beyond that bound lies within
+    1.5 cells of a vertex kept at some depth's size (the block its Fig. 6 split reaches), at
+    that depth (measured 0.1-0.36 of the finest cell on four seeds)."""
+    from core.curves import Curves
+
+    domain = _kinked_outline_near_hole(seed, s=size, gap=0.004)
+    mesh = core.quad_mesh(domain, size=size, quality="tilt")
+    assert_valid_mesh(mesh, domain)
+    lo = tol.variant_bound("paper", tol.DELTA)
+    ang = corner_angles(mesh.corners())
+    beyond = ((ang < lo - 1e-9) | (ang > 180.0 - lo + 1e-9)).any(axis=1)
+    centre = mesh.corners()[beyond].mean(axis=1)
+    curves = Curves.of(domain)
+    depths = int(round(math.log2(size / mesh.stats["size_finest"]))) + 1
+    reach = np.full(len(centre), np.inf)  # in cells of the depth whose kept vertex is nearest
+    for d in range(depths):
+        cell = size / 2.0**d
+        kept = curves.xy[curves.kept(30.0, cell)]
+        gap = np.linalg.norm(centre[:, None] - kept[None], axis=2).min(axis=1, initial=np.inf)
+        reach = np.minimum(reach, gap / cell)
+    assert (reach <= 1.5).all(), (reach, centre)
