@@ -213,8 +213,18 @@ def _subdivided(job: MeshJob, levels, finest: int, zones) -> Attempt[list[DepthQ
     parts = []
     offset = np.int64(0)
     bound = tol.transition_bounds(job.settings.delta)[0][0]  # the cut quads' bound
+    tilt = job.settings.quality == "tilt"
+    last: dict = job.memo.get(("depth quads",), dict)
     for lc in levels:
-        part, used = _depth_quads(lc, finest, offset, job.settings.quality == "tilt", zones, bound)
+        # A zone round that changes only finer depths assembles the coarser ones as they were
+        # (depth 0, the whole shoreline, is most of the subdivision's time): the last cut of
+        # each depth is remembered with its subdivision.
+        held = last.get(lc.depth)
+        how = (finest, int(offset), zones is None)
+        if held is None or held[0] is not lc or held[1] != how:
+            held = (lc, how, _depth_quads(lc, finest, offset, tilt, zones, bound))
+            last[lc.depth] = held
+        part, used = held[2]
         parts.append(part)
         offset += np.int64(used)
     if zones is not None:  # bands never touch: nothing to join

@@ -156,3 +156,23 @@ def corner_deviations(corners: np.ndarray) -> np.ndarray:
     nxt = np.roll(corners, -1, axis=-2) - corners
     prev = np.roll(corners, 1, axis=-2) - corners
     return deviation(unsigned_angle(nxt, prev))
+
+
+def clipped_to_boxes(starts, ends, lo, hi) -> tuple[np.ndarray, np.ndarray]:
+    """The pieces of the segments ``starts → ends (k, 2)`` inside the boxes ``lo``–``hi``
+    ``(k, 2)`` (one box per segment; Liang–Barsky): ``(starts, ends)`` of those that meet
+    their box."""
+    d = ends - starts
+    t0, t1 = np.zeros(len(d)), np.ones(len(d))
+    keep = np.ones(len(d), bool)
+    for axis in (0, 1):
+        flat = d[:, axis] == 0.0
+        p = starts[:, axis]
+        keep &= ~flat | ((p >= lo[:, axis]) & (p <= hi[:, axis]))
+        step = np.where(flat, 1.0, d[:, axis])
+        ta, tb = (lo[:, axis] - p) / step, (hi[:, axis] - p) / step
+        t0 = np.where(flat, t0, np.maximum(t0, np.minimum(ta, tb)))
+        t1 = np.where(flat, t1, np.minimum(t1, np.maximum(ta, tb)))
+    keep &= t0 <= t1
+    d, starts = d[keep], starts[keep]
+    return starts + t0[keep, None] * d, starts + t1[keep, None] * d

@@ -32,7 +32,7 @@ from .crossings import side_crossings
 from .curves import Curves, Guides, point_guides
 from .cut import Polygons, cut
 from .domain import ValidDomain
-from .geometry import corner_deviations, segment_box_distance
+from .geometry import clipped_to_boxes, corner_deviations, segment_box_distance
 from .keys import (
     cell_corner_keys,
     cell_keys,
@@ -78,6 +78,20 @@ class MeshJob:
         every round and every widening asks again)."""
         angle = self.settings.sharp_angle
         return self.memo.get(("kept", s), lambda: self.curves.kept(angle, s))
+
+    def cells_near_boxes(self, grid: Grid, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """``(k, 2)`` cells of ``grid`` within δ of the curves, of those inside the boxes
+        ``lo``–``hi (b, 2)``: the part of a zone or window. Each segment is sampled only where
+        it passes a box (grown by a cell), not along its whole length: at a deep depth a long
+        segment beside a small zone is millions of cells long."""
+        s = grid.size
+        boxes = shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1])
+        box, seg = self.tree.query(boxes, predicate="dwithin", distance=s)
+        c = self.curves
+        starts, ends = clipped_to_boxes(c.starts[seg], c.ends[seg], lo[box] - s, hi[box] + s)
+        if len(starts) == 0:
+            return np.zeros((0, 2), np.int64)
+        return near_cells(grid, starts, ends, self.settings.delta * s * (1.0 + 1e-6))
 
     def near_cells(self, grid: Grid, on_seg: np.ndarray) -> np.ndarray:
         """``(k, 2)`` cells of ``grid`` within δ of the segments ``on_seg (m,) bool``

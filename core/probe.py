@@ -22,7 +22,6 @@ does not depend on the zones.
 from __future__ import annotations
 
 import numpy as np
-import shapely
 
 from .conflicts import Attempt
 from .keys import KeyTable, cell_keys, dilate, key_cells
@@ -84,10 +83,7 @@ class WindowScope:
         curves, allowed = job.curves, self.allowed
         zone = CutZone(allowed, np.zeros(0, np.int64), np.zeros(0, np.int64))
         lo = grid.origin + key_cells(self.window) * grid.size
-        boxes = shapely.box(lo[:, 0], lo[:, 1], lo[:, 0] + grid.size, lo[:, 1] + grid.size)
-        on_seg = np.zeros(len(curves.starts), bool)
-        on_seg[job.tree.query(boxes, predicate="dwithin", distance=grid.size)[1]] = True
-        cells = job.near_cells(grid, on_seg)
+        cells = job.cells_near_boxes(grid, lo, lo + grid.size)
         kept = job.kept(grid.size).copy()
         kept[self.demoted] = False
         idx = np.flatnonzero(kept)

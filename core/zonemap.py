@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
-import shapely
 
 from .conflicts import Reason
 from .keys import KeyTable, cell_keys, cells_around, dilate, grid_key, key_cells, pack
@@ -265,15 +264,10 @@ class ZoneScope:
         curves, s = job.curves, grid.size
         zone = self.zones.cut_zone(d)
         if d == 0:
-            near = np.arange(len(curves.starts))
+            cells = job.near_cells(grid, np.ones(len(curves.starts), bool))
         else:  # only the curves in the finer zone
-            zc = key_cells(self.zones.refined[d - 1])
-            lo = job.base.origin + zc * (2.0 * s)
-            boxes = shapely.box(lo[:, 0], lo[:, 1], lo[:, 0] + 2.0 * s, lo[:, 1] + 2.0 * s)
-            near = np.unique(job.tree.query(boxes, predicate="dwithin", distance=s)[1])
-        on_seg = np.zeros(len(curves.starts), bool)
-        on_seg[near] = True
-        cells = job.near_cells(grid, on_seg)
+            lo = job.base.origin + key_cells(self.zones.refined[d - 1]) * (2.0 * s)
+            cells = job.cells_near_boxes(grid, lo, lo + 2.0 * s)
         cells = cells[zone.allowed(cells)]
         kept = job.kept(s).copy()
         kept[kept] = zone.allowed(grid.cell_of(curves.xy[kept]))

@@ -40,6 +40,13 @@ log = logging.getLogger(__name__)
 #: A zone whose border does not work out somewhere grows this many coarse cells outwards there.
 WIDEN_RING = 2
 
+#: Rounds in a row that only widen a border at one depth, for one reason, before whole bands
+#: refine instead: a curve that runs along a border line (a fuzzed segment a few millionths
+#: off a lattice line) keeps a border corner too close to it however far the border moves,
+#: and each widening moved it WIDEN_RING cells along the curve, at 12 s a round with 14
+#: depths cut again. Real shorelines widen at most 3 rounds in a row (Skye and Hispaniola).
+WIDENINGS_IN_A_ROW = 6
+
 #: Refining for quads outside the angle bound stops after this many rounds in a row that leave
 #: no fewer of them (a halving can add a few misses on the way to removing them: 8 -> 10 -> 0
 #: on a hole near its outline with tilt). Bands, whose rounds double a whole band's quads,
@@ -71,10 +78,14 @@ def mesh_by_zones(
     cuts = {0: ((zones.signature(0), id(None)), first)}
     levels = [first.value] if first.ok else []
     stale = 0
+    widenings: list = []
     for _round in range(policy.rounds):
-        zones = refined_zones(job, zones, failure)
+        zones, widening = refined_zones(job, zones, failure)
         if zones is None:
             return best
+        widenings = [*widenings, widening] if widening else []
+        if len(widenings) >= WIDENINGS_IN_A_ROW and len(set(widenings)) == 1:
+            return best or _use_bands(f"a border at {failure.first_place} only moves along")
         zones = widened_before_cutting(job, zones, levels)
 
         def plan(d, levels, zones=zones):
@@ -164,7 +175,7 @@ def _use_bands(why: str) -> None:
     return None
 
 
-def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Zones | None:
+def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> tuple[Zones | None, tuple]:
     """``zones`` with the places of ``failure`` refined, at every depth it names
     (``Attempt.by_depth``): the cells around them, and ``ZONE_RING`` more, one halving deeper.
 
@@ -172,7 +183,8 @@ def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Zones | None:
     out there: the zone grows outwards instead of going deeper. None (bands instead, which
     report a refusal) where a zone would cover more than ``ZONE_SHARE`` of its band's cells
     (its borders would cost more than it saves), where refining changes nothing, or past
-    ``min_size`` or ``max_elements``."""
+    ``min_size`` or ``max_elements``. With the zones: ``(depth, reason)`` where every place
+    was at a border (the round only widens), else ``()``."""
     base, curves = job.base, job.curves
     reason, where = failure.reason, failure.first_place
     deeper, widened = zones, []
@@ -181,23 +193,23 @@ def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Zones | None:
         widened.append(border.all())
         if zone_share(job, deeper, fix, at) > tol.ZONE_SHARE:
             size = base.halved(fix).size
-            return _use_bands(f"a zone would cover most of its band at size {size:.6g}")
+            return _use_bands(f"a zone would cover most of its band at size {size:.6g}"), ()
     if deeper.same_as(zones):
-        return _use_bands(f"refining does not change the cells near {where} ({reason})")
+        return _use_bands(f"refining does not change the cells near {where} ({reason})"), ()
     finest = deeper.depths - 1
     length = np.linalg.norm(curves.ends - curves.starts, axis=1)
     seg_depth = segment_depths(base, deeper, curves)
     finer = estimated_quads(job.dom, base.size, float((length * 2.0**seg_depth).sum()))
     settings = job.settings
     if finer > settings.max_elements or base.size / 2.0**finest < settings.min_size * (1.0 - 1e-12):
-        return _use_bands("past min_size or max_elements")
+        return _use_bands("past min_size or max_elements"), ()
     log.info(
         "not resolved near %s (%s); %s",
         where,
         reason,
         "widening the finer zone there" if all(widened) else "refining there",
     )
-    return deeper
+    return deeper, ((failure.depth, reason) if all(widened) else ())
 
 
 def _refined_at(job: MeshJob, zones: Zones, deeper: Zones, failure: Attempt):
@@ -229,7 +241,7 @@ def grown_at(zones: Zones, d: int, cells: np.ndarray, border=None) -> Zones:
     return grown
 
 
-def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 64) -> Zones:
+def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 16) -> Zones:
     """``zones`` grown where the next cut would fail at a border for reasons known before
     cutting; each such place would otherwise cost a round that recuts every depth.
 
