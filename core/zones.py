@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 from functools import partial
+from typing import NamedTuple
 
 import numpy as np
 import shapely
@@ -44,7 +45,7 @@ WIDEN_RING = 2
 #: refine instead: a curve that runs along a border line (a fuzzed segment a few millionths
 #: off a lattice line) keeps a border corner too close to it however far the border moves,
 #: and each widening moved it WIDEN_RING cells along the curve, at 12 s a round with 14
-#: depths cut again. Real shorelines widen at most 3 rounds in a row (Skye and Hispaniola).
+#: depths cut again. The six test maps never reach it (their meshes are the same without it).
 WIDENINGS_IN_A_ROW = 6
 
 #: Refining for quads outside the angle bound stops after this many rounds in a row that leave
@@ -175,7 +176,16 @@ def _use_bands(why: str) -> None:
     return None
 
 
-def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> tuple[Zones | None, tuple]:
+class Refinement(NamedTuple):
+    """What one round refines: the ``zones`` (None: whole bands refine instead) and, where
+    every place was at a border (the round only widens), ``widening`` = ``(depth, reason)``,
+    else ``()``."""
+
+    zones: Zones | None
+    widening: tuple
+
+
+def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Refinement:
     """``zones`` with the places of ``failure`` refined, at every depth it names
     (``Attempt.by_depth``): the cells around them, and ``ZONE_RING`` more, one halving deeper.
 
@@ -193,23 +203,27 @@ def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> tuple[Zones |
         widened.append(border.all())
         if zone_share(job, deeper, fix, at) > tol.ZONE_SHARE:
             size = base.halved(fix).size
-            return _use_bands(f"a zone would cover most of its band at size {size:.6g}"), ()
+            return Refinement(
+                _use_bands(f"a zone would cover most of its band at size {size:.6g}"), ()
+            )
     if deeper.same_as(zones):
-        return _use_bands(f"refining does not change the cells near {where} ({reason})"), ()
+        return Refinement(
+            _use_bands(f"refining does not change the cells near {where} ({reason})"), ()
+        )
     finest = deeper.depths - 1
     length = np.linalg.norm(curves.ends - curves.starts, axis=1)
     seg_depth = segment_depths(base, deeper, curves)
     finer = estimated_quads(job.dom, base.size, float((length * 2.0**seg_depth).sum()))
     settings = job.settings
     if finer > settings.max_elements or base.size / 2.0**finest < settings.min_size * (1.0 - 1e-12):
-        return _use_bands("past min_size or max_elements"), ()
+        return Refinement(_use_bands("past min_size or max_elements"), ())
     log.info(
         "not resolved near %s (%s); %s",
         where,
         reason,
         "widening the finer zone there" if all(widened) else "refining there",
     )
-    return deeper, ((failure.depth, reason) if all(widened) else ())
+    return Refinement(deeper, (failure.depth, reason) if all(widened) else ())
 
 
 def _refined_at(job: MeshJob, zones: Zones, deeper: Zones, failure: Attempt):
