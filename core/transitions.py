@@ -310,9 +310,8 @@ def transition_angle_conflicts(
     """Where two depths meet, the quads of the cells on either side of the border must keep
     the angles the same quads have elsewhere (``tol.transition_bounds``); where they do not,
     a ``TRANSITION_ANGLE`` conflict at their centres, at the finer depth (each border's its
-    own: ``Conflict.depth``), so that the zone
-    grows outwards there (to where the curves are calmer) or, past ``ZONE_SHARE`` of its
-    band, its whole band refines as without zones."""
+    own: ``Conflict.depth``), so that the zone grows outwards there (to where the curves are
+    calmer) or, past ``ZONE_SHARE`` of its band, its whole band refines as without zones."""
     corners = vertices[quads]
     centre = corners.mean(axis=1)
     ang = corner_angles(corners)

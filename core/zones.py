@@ -62,8 +62,8 @@ def mesh_by_zones(
     transitions keep their angles and the cut quads keep the variant's bound
     (``angle_misses``), in either quality variant. None where zones do not pay off (logged):
     another kind of conflict (``ZONE_POLICY``), a zone over ``ZONE_SHARE`` of its band, more
-    than the variant's ``ZonePolicy.rounds``, or a place refining does not change; whole bands refine
-    instead.
+    than the variant's ``ZonePolicy.rounds``, a place refining does not change, or
+    ``WIDENINGS_IN_A_ROW`` rounds that only widen; whole bands refine instead.
 
     A mesh that only misses the angle bound somewhere is kept (``best``: the unrefined one to
     start with, whose misses ``failure`` names): where zones cannot do better, it is the
@@ -265,7 +265,9 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 16)
     - A sharp corner or point splits the block of cells around it (Fig. 6), which must lie at
       one depth (``CORNER_AT_BORDER``): a neck whose ends are sharp corners would otherwise
       take one round per halving. With the paper variant only junctions and points on a curve
-      count: its other kept vertices there are demoted instead (``demoted_at_borders``)."""
+      count, and the kept vertices a probe finds their chords cannot carry
+      (``probe.undemotable``): its other kept vertices there are demoted instead
+      (``demoted_at_borders``)."""
     base, tree = job.base, job.tree
     points = np.reshape(job.dom.points, (-1, 2))
     for _ in range(rounds):
