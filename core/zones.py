@@ -79,13 +79,12 @@ def mesh_by_zones(
     cuts = {0: ((zones.signature(0), id(None)), first)}
     levels = [first.value] if first.ok else []
     stale = 0
-    widenings: list = []
+    widening_run = _Run()
     for _round in range(policy.rounds):
         zones, widening = refined_zones(job, zones, failure)
         if zones is None:
             return best
-        widenings = [*widenings, widening] if widening else []
-        if len(widenings) >= WIDENINGS_IN_A_ROW and len(set(widenings)) == 1:
+        if widening_run.then(widening) >= WIDENINGS_IN_A_ROW:
             return best or _use_bands(f"a border at {failure.first_place} only moves along")
         zones = widened_before_cutting(job, zones, levels)
 
@@ -120,6 +119,19 @@ def mesh_by_zones(
             if failure.ok:
                 return best
     return best or _use_bands(f"not resolved after {policy.rounds} rounds of zones")
+
+
+class _Run:
+    """How many rounds in a row have widened the same ``(depth, reason)``."""
+
+    def __init__(self):
+        self.last, self.length = (), 0
+
+    def then(self, widening: tuple) -> int:
+        """The run's length after a round that widened ``widening`` (``()``: it did not)."""
+        self.length = self.length + 1 if widening and widening == self.last else int(bool(widening))
+        self.last = widening
+        return self.length
 
 
 def angle_misses(job: MeshJob, mesh) -> Attempt[None]:
@@ -192,7 +204,8 @@ def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Refinement:
     A conflict within ``ZONE_RING`` cells of a coarser depth is a transition that did not work
     out there: the zone grows outwards instead of going deeper. None (bands instead, which
     report a refusal) where a zone would cover more than ``ZONE_SHARE`` of its band's cells
-    (its borders would cost more than it saves), where refining changes nothing, or past
+    without being estimated to save ``ZONE_SAVING`` against bands (``_zones_save``: its
+    borders would cost more than it saves), where refining changes nothing, or past
     ``min_size`` or ``max_elements``. With the zones: ``(depth, reason)`` where every place
     was at a border (the round only widens), else ``()``."""
     base, curves = job.base, job.curves
@@ -201,7 +214,7 @@ def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Refinement:
     for part in failure.by_depth():
         deeper, fix, at, border = _refined_at(job, zones, deeper, part)
         widened.append(border.all())
-        if zone_share(job, deeper, fix, at) > tol.ZONE_SHARE:
+        if zone_share(job, deeper, fix, at) > tol.ZONE_SHARE and not _zones_save(job, deeper):
             size = base.halved(fix).size
             return Refinement(
                 _use_bands(f"a zone would cover most of its band at size {size:.6g}"), ()
@@ -314,6 +327,25 @@ def zone_share(job: MeshJob, zones: Zones, d: int, at: np.ndarray) -> float:
     length = np.linalg.norm(curves.ends - curves.starts, axis=1)
     total = float(length[here].sum())
     return float(length[here & (depth > d)].sum()) / total if total > 0 else 0.0
+
+
+def _zones_save(job: MeshJob, zones: Zones) -> bool:
+    """Whether ``zones`` are estimated (``estimated_quads``) to make fewer than ``1 /
+    ZONE_SAVING`` of the quads whole bands would, which refine every curve (chain) at least as
+    deep as the deepest of its segments the zones refine: a zone over most of its band still
+    pays off where it refines deeper in a few places of long curves."""
+    curves = job.curves
+    depth = segment_depths(job.base, zones, curves)
+    chain_depth = np.zeros(int(curves.chain.max()) + 1, int)
+    np.maximum.at(chain_depth, curves.chain, depth)
+    length = np.linalg.norm(curves.ends - curves.starts, axis=1)
+    size = job.base.size
+    in_zones = estimated_quads(job.dom, size, float((length * 2.0**depth).sum()))
+    by_bands = estimated_quads(
+        job.dom, size, float((length * 2.0 ** chain_depth[curves.chain]).sum())
+    )
+    log.info("zones estimate %.0f quads, bands %.0f", in_zones, by_bands)
+    return in_zones * tol.ZONE_SAVING < by_bands
 
 
 def segment_depths(base: Grid, zones: Zones, curves: Curves) -> np.ndarray:
