@@ -27,9 +27,10 @@ from .bands import bands_of
 from .conflicts import Attempt, Conflict, Reason
 from .curves import Curves
 from .geometry import corner_angles
-from .level import MeshJob, cut_depths, straddles_border
+from .level import MeshJob, straddles_border
 from .mesh import CUT, DEFORMED, TRANSITION
 from .options import estimated_quads
+from .pieces import cut_zone_depths, piece_name
 from .probe import undemotable
 from .quadtree import Grid
 from .repel import curve_clearance
@@ -76,7 +77,7 @@ def mesh_by_zones(
         return best or _use_bands(f"{failure.reason} (not a place zones refine)")
     misses = len(failure.places()) if best is not None else math.inf
     zones = Zones()
-    cuts = {0: ((zones.signature(0), id(None)), first)}
+    cuts = {0: {piece_name(zones, ZoneScope(zones, None), 0): first}}
     levels = [first.value] if first.ok else []
     stale = 0
     widening_run = _Run()
@@ -87,12 +88,7 @@ def mesh_by_zones(
         if widening_run.then(widening) >= WIDENINGS_IN_A_ROW:
             return best or _use_bands(f"a border at {failure.first_place} only moves along")
         zones = widened_before_cutting(job, zones, levels)
-
-        def plan(d, levels, zones=zones):
-            coarser = levels[-1] if levels else None
-            return (zones.signature(d), id(coarser)), ZoneScope(zones, coarser)
-
-        levels, failure = cut_depths(job, cuts, range(zones.depths), plan)
+        levels, failure = cut_zone_depths(job, cuts, zones)
         if failure is None:
             result = finish(job, levels, zones)
             if not result.ok:
