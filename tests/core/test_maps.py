@@ -30,17 +30,17 @@ from .invariants import assert_valid_mesh
 MAPS = Path(__file__).resolve().parent.parent / "data" / "maps"
 
 #: The map sizes (extent / k) whose boundary does not yet reach the asked size, and why
-#: (docs/design.md section 6a, session 19): every one meshes in zones, but where 20-43 % of
+#: (docs/design.md section 6a, session 20): every one meshes in zones, but where 24-43 % of
 #: the shore is refined, or where a kept corner every cell or two splits the unrefined chords
 #: (85 % of Skye's shore lies within a cell of one at extent / 320), the median boundary edge
 #: is 0.25-0.32 of the size.
 SPLIT_BY_CORNERS = "issue 16: kept corners split the unrefined chords: the median edge is"
 NOT_YET_LOCAL = {
     ("skye_f", 80): f"{SPLIT_BY_CORNERS} 0.25 s, 43 % of the shore refined",
-    ("skye_f", 320): f"{SPLIT_BY_CORNERS} 0.32 s, 8 % of the shore refined",
+    ("skye_f", 320): f"{SPLIT_BY_CORNERS} 0.32 s, 7 % of the shore refined",
     ("hispaniola_h", 80): f"{SPLIT_BY_CORNERS} 0.27 s, 39 % of the shore refined",
-    ("hispaniola_h", 160): f"{SPLIT_BY_CORNERS} 0.29 s, 28 % of the shore refined",
-    ("hispaniola_h", 320): f"{SPLIT_BY_CORNERS} 0.32 s, 21 % of the shore refined",
+    ("hispaniola_h", 160): f"{SPLIT_BY_CORNERS} 0.28 s, 30 % of the shore refined",
+    ("hispaniola_h", 320): f"{SPLIT_BY_CORNERS} 0.31 s, 24 % of the shore refined",
 }
 
 #: The regions each map has: Skye is one island, Hispaniola two countries.
