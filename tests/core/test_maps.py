@@ -1,8 +1,9 @@
 """Real coastlines and maps at the size asked (issue 16 item 4; docs/design.md sections 5c, 6a).
 
 GSHHG shorelines at their natural resolutions (``tests/data/maps``): an island coastline (Skye,
-resolution f) and two countries sharing a border (Hispaniola, h), each at three sizes. Every
-vertex of these turns by more than 30° somewhere, so they are cornery at every scale asked:
+resolution f) and two countries sharing a border (Hispaniola, h), each at three sizes, and a
+large lake with many islands (Saimaa, h) at two. Every vertex of these turns by more than 30°
+somewhere, so they are cornery at every scale asked:
 detail below a cell is carried by chords, and what refines is what the topology forces (pieces
 closer than a cell) and what a valid mesh needs (folds, tight bends at the cell's scale).
 
@@ -41,10 +42,28 @@ NOT_YET_LOCAL = {
     ("hispaniola_h", 80): f"{SPLIT_BY_CORNERS} 0.27 s, 39 % of the shore refined",
     ("hispaniola_h", 160): f"{SPLIT_BY_CORNERS} 0.28 s, 30 % of the shore refined",
     ("hispaniola_h", 320): f"{SPLIT_BY_CORNERS} 0.31 s, 24 % of the shore refined",
+    (
+        "saimaa_h",
+        160,
+    ): "issue 16: the lake's islands and channels: 61 % of the shore refined, 0.24 s",
 }
 
-#: The regions each map has: Skye is one island, Hispaniola two countries.
-REGIONS = {"skye_f": 1, "hispaniola_h": 2}
+#: The map sizes whose zones still refine half of the shore or more: Saimaa at extent / 160,
+#: whose islands lie within a few cells of each other and of the shore (a fifth of its shore
+#: within a cell of another piece), meshes in zones over 61 % of it (50,944 quads; 483,529 by
+#: bands before session 20).
+MOSTLY_REFINED = {
+    ("saimaa_h", 160): "issue 16: 61 % of the lake's shore refined in zones",
+}
+
+#: The regions each map has: Skye is one island, Hispaniola two countries, lake Saimaa one
+#: lake with its islands as holes.
+REGIONS = {"skye_f": 1, "hispaniola_h": 2, "saimaa_h": 1}
+
+#: The sizes (extent / k) each map is meshed at. Saimaa at extent / 80 still refines by bands
+#: (483,529 quads in 24 s; its zones' estimate is within ZONE_SAVING of the bands' when they
+#: pass half of the lake) and stays out of the suite.
+SIZES = {"skye_f": (80, 160, 320), "hispaniola_h": (80, 160, 320), "saimaa_h": (160, 320)}
 
 
 @functools.cache
@@ -53,7 +72,25 @@ def _mesh(name: str, k: int):
     return domain, core.quad_mesh(domain, size=domain.extent / k, quality="paper")
 
 
-CASES = [(name, k) for name in REGIONS for k in (80, 160, 320)]
+CASES = [(name, k) for name in REGIONS for k in SIZES[name]]
+
+
+def _marked(expected_failures: dict) -> list:
+    """CASES, those in ``expected_failures`` marked as strict expected failures with the
+    reason given there: a change that makes one pass says so."""
+    return [
+        pytest.param(
+            name,
+            k,
+            marks=pytest.mark.xfail(
+                (name, k) in expected_failures,
+                strict=True,
+                reason=expected_failures.get((name, k), ""),
+            ),
+        )
+        for name, k in CASES
+    ]
+
 
 #: Both tests of one map run in one worker (``make test-core``: ``--dist loadgroup``), which
 #: meshes it once.
@@ -67,7 +104,7 @@ def test_a_real_map_meshes_validly_with_its_regions(name, k):
     assert len(np.unique(mesh.regions)) == REGIONS[name]
 
 
-@pytest.mark.parametrize(("name", "k"), CASES)
+@pytest.mark.parametrize(("name", "k"), _marked(MOSTLY_REFINED))
 def test_a_real_map_refines_only_part_of_its_shore(name, k):
     """Zones, not whole shorelines: less than half of the curves' length is meshed finer than
     the size asked, and the quads stay within three times the estimate at that size (by
@@ -78,19 +115,7 @@ def test_a_real_map_refines_only_part_of_its_shore(name, k):
     assert mesh.n_quads < 3.0 * core.estimate_elements(domain, domain.extent / k)
 
 
-@pytest.mark.parametrize(
-    ("name", "k"),
-    [
-        pytest.param(
-            name,
-            k,
-            marks=pytest.mark.xfail(
-                (name, k) in NOT_YET_LOCAL, strict=True, reason=NOT_YET_LOCAL.get((name, k), "")
-            ),
-        )
-        for name, k in CASES
-    ],
-)
+@pytest.mark.parametrize(("name", "k"), _marked(NOT_YET_LOCAL))
 def test_a_real_map_keeps_the_size_asked_along_its_shore(name, k):
     domain, mesh = _mesh(name, k)
     assert 0.35 <= boundary_size(mesh) / (domain.extent / k) <= 0.65
