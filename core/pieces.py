@@ -12,8 +12,8 @@ The parts' cuts are joined into the depth's cut (``joined_cuts``): their polygon
 so joining renumbers only the half-edges, faces and the per-cut node keys. Depth 0 is one
 piece (the whole shoreline).
 
-Every part's conflicts are reported in one round (a whole-depth cut reported them too, but a
-round of pieces reports those of parts cut again only).
+A depth with failing parts reports every failing part's conflicts in one round, so the next
+round refines at all of them.
 """
 
 from __future__ import annotations

@@ -258,7 +258,7 @@ ZONE_SHARE = 0.5
 #: ... unless the zones are estimated to make fewer quads than whole bands by this factor
 #: (``zones._zones_save``): bands refine every curve they take as deep as its deepest zone,
 #: so on a lake whose islands make one band a zone over 60 % of the shore is still the cheap
-#: way (Saimaa at extent/160: 50,723 quads in zones, 483,529 by bands; the estimates said
+#: way (Saimaa at extent/160: 50,944 quads in zones, 483,529 by bands; the estimates said
 #: 80,133 against 158,580), while where the two estimates are close (a word of text: 3,547
 #: against 3,666) zones cost several rounds for the same quads.
 ZONE_SAVING = 1.5
