@@ -312,16 +312,18 @@ def main(argv=None) -> int:
 
 
 def coastline_rows(args, skipped) -> list:
-    """Each real coastline at extent / k: QuadMesh (both variants) at size s and Gmsh's
-    frontal-quad at h = s / 2 (QuadMesh's boundary edges are about s / 2, so both give the
-    boundary the same resolution): no calibration, the size is the user's."""
+    """Each real coastline at extent / k: QuadMesh (both variants) and Gmsh's frontal-quad at
+    the same size s (Gmsh's h): no calibration, the size is the user's. Gmsh's subdivision into
+    quads halves its edges, so at h = s its boundary edges are 0.23-0.25 s on these maps, about
+    QuadMesh's there (0.24-0.37 s; 0.5 s where nothing refines); at h = s / 2, the peer until
+    session 20, they were 0.11-0.12 s."""
     rows = []
     for name in args.coastlines.split(","):
         extent = load_domain(name).extent
         for k in COASTLINE_FRACTIONS:
             s = extent / k
             measured = {}
-            for tool, h in (("quadmesh", s), ("quadmesh-tilt", s), ("frontal-quad", s / 2)):
+            for tool, h in (("quadmesh", s), ("quadmesh-tilt", s), ("frontal-quad", s)):
                 try:
                     r = run_child(tool, name, h, args.reps, args.timeout)
                 except (RuntimeError, subprocess.TimeoutExpired) as exc:
@@ -399,9 +401,9 @@ def coastline_table(coast) -> list:
         "",
         "## Real coastlines at the size asked",
         "",
-        "GSHHG shorelines at natural resolution (`tests/data/maps`), meshed at size s = extent / k;",
-        "Gmsh's frontal-quad at h = s / 2, QuadMesh's boundary edge length where nothing refines,",
-        "so both resolve the shore alike; neither tool is calibrated to a count, the size is the",
+        "GSHHG shorelines at natural resolution (`tests/data/maps`), meshed at size s = extent / k",
+        "by both tools (Gmsh's frontal-quad at h = s: its quad subdivision halves its edges, so",
+        "both resolve the shore alike); neither tool is calibrated to a count, the size is the",
         "user's. `boundary` is the length-weighted median boundary edge over s (0.5: the size",
         "asked along the whole shore; less: refined), `refined by` how QuadMesh refined (zones:",
         "around the places that need it; bands: whole curves).",
