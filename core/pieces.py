@@ -24,10 +24,12 @@ import numpy as np
 
 from .conflicts import Attempt
 from .cut import Polygons
+from .geometry import components
 from .keys import NONGRID, cell_keys, cells_around, key_cells
 from .level import DepthCuts, LevelCut, cut_level
 from .repel import Repelled
 from .subdivide import polygon_centres
+from .transitions import key_scaler
 from .zonemap import Zones, ZoneScope
 
 if TYPE_CHECKING:
@@ -115,19 +117,7 @@ def _connected(keys: np.ndarray, reach: int) -> np.ndarray:
     j = np.clip(np.searchsorted(keys, around), 0, max(n - 1, 0))
     hit = keys[j] == around if n else np.zeros(0, bool)
     i = np.repeat(np.arange(n), (2 * reach + 1) ** 2)[hit]
-    j = j[hit]
-    label = np.arange(n)
-    while True:
-        low = np.minimum(label[i], label[j])
-        new = label.copy()
-        np.minimum.at(new, label[i], low)
-        np.minimum.at(new, label[j], low)
-        new = new[new]
-        while not np.array_equal(new, new[new]):
-            new = new[new]
-        if np.array_equal(new, label):
-            return label
-        label = new
+    return components(i, j[hit], n)
 
 
 def joined_cuts(cuts: list[LevelCut], zones: Zones, d: int) -> LevelCut:
@@ -155,10 +145,7 @@ def _joined_polygons(parts: list[Polygons]) -> Polygons:
     shifted = []
     half_edges = faces = extra = 0
     for p in parts:
-
-        def key(k, extra=extra):
-            return np.where(k >= NONGRID, k + np.int64(extra), k)
-
+        key = key_scaler(0, np.int64(extra))  # lattice keys as they are, the others shifted
         shifted.append(
             {
                 "tail": key(p.tail),

@@ -62,8 +62,9 @@ def mesh_by_zones(
     """Refine zones around the places ``failure`` names until every depth is cut, the
     transitions keep their angles and the cut quads keep the variant's bound
     (``angle_misses``), in either quality variant. None where zones do not pay off (logged):
-    another kind of conflict (``ZONE_POLICY``), a zone over ``ZONE_SHARE`` of its band, more
-    than the variant's ``ZonePolicy.rounds``, a place refining does not change, or
+    another kind of conflict (``ZONE_POLICY``), a zone over ``ZONE_SHARE`` of its band that
+    is not estimated to save ``ZONE_SAVING`` against bands, more than the variant's
+    ``ZonePolicy.rounds``, a place refining does not change, or
     ``WIDENINGS_IN_A_ROW`` rounds that only widen; whole bands refine instead.
 
     A mesh that only misses the angle bound somewhere is kept (``best``: the unrefined one to
@@ -220,9 +221,7 @@ def refined_zones(job: MeshJob, zones: Zones, failure: Attempt) -> Refinement:
             _use_bands(f"refining does not change the cells near {where} ({reason})"), ()
         )
     finest = deeper.depths - 1
-    length = np.linalg.norm(curves.ends - curves.starts, axis=1)
-    seg_depth = segment_depths(base, deeper, curves)
-    finer = estimated_quads(job.dom, base.size, float((length * 2.0**seg_depth).sum()))
+    finer = _estimate(job, segment_depths(base, deeper, curves))
     settings = job.settings
     if finer > settings.max_elements or base.size / 2.0**finest < settings.min_size * (1.0 - 1e-12):
         return Refinement(_use_bands("past min_size or max_elements"), ())
@@ -334,14 +333,16 @@ def _zones_save(job: MeshJob, zones: Zones) -> bool:
     depth = segment_depths(job.base, zones, curves)
     chain_depth = np.zeros(int(curves.chain.max()) + 1, int)
     np.maximum.at(chain_depth, curves.chain, depth)
-    length = np.linalg.norm(curves.ends - curves.starts, axis=1)
-    size = job.base.size
-    in_zones = estimated_quads(job.dom, size, float((length * 2.0**depth).sum()))
-    by_bands = estimated_quads(
-        job.dom, size, float((length * 2.0 ** chain_depth[curves.chain]).sum())
-    )
+    in_zones, by_bands = _estimate(job, depth), _estimate(job, chain_depth[curves.chain])
     log.info("zones estimate %.0f quads, bands %.0f", in_zones, by_bands)
     return in_zones * tol.ZONE_SAVING < by_bands
+
+
+def _estimate(job: MeshJob, depth: np.ndarray) -> float:
+    """``estimated_quads`` with each curve segment meshed ``depth (m,)`` halvings finer."""
+    curves = job.curves
+    length = np.linalg.norm(curves.ends - curves.starts, axis=1)
+    return estimated_quads(job.dom, job.base.size, float((length * 2.0**depth).sum()))
 
 
 def segment_depths(base: Grid, zones: Zones, curves: Curves) -> np.ndarray:
