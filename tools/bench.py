@@ -331,7 +331,7 @@ def coastline_rows(args, skipped) -> list:
                     skipped.append(f"{name}, extent/{k}, {tool}: {exc}")
                     continue
                 r["median"] = statistics.median(r["times"])
-                r["extent"] = extent
+                r["boundary_of_s"] = r["boundary"] / s
                 measured[tool] = r
                 print(f"{name:12s} /{k:<4d} {tool:16s} E={r['E']:>8d} t={r['median']:.3f}s")
             rows += [(name, k, tool, r, measured.get("quadmesh")) for tool, r in measured.items()]
@@ -416,7 +416,7 @@ def coastline_table(coast) -> list:
         ratio = "" if tool == "quadmesh" or qm is None else f"{r['median'] / qm['median']:.2f}×"
         lines.append(
             f"| {name} | extent/{k} | {tool} | {r['E']:,} | {r['median']:.3f} s | {ratio} | "
-            f"{r['theta_min']:.1f}° | {r['theta_max']:.1f}° | {r['boundary'] * k / r['extent']:.2f} "
+            f"{r['theta_min']:.1f}° | {r['theta_max']:.1f}° | {r['boundary_of_s']:.2f} "
             f"| {r.get('refinement', '')} |"
         )
     return lines
