@@ -37,7 +37,7 @@ from .crossings import CrossingTable, SideCrossings, side_crossings
 from .curves import Curves
 from .geometry import cell_side_clearance
 from .halfedges import CHORD_BACKWARD, CHORD_FORWARD, Edges, Faces, polygon_faces
-from .keys import NONGRID, KeyTable, cell_keys, corner_cells, grid_key
+from .keys import NONGRID, KeyTable, cell_keys, cells_around, corner_cells, grid_key
 from .nodes import NO_CELL, NodeWalk, chain_nodes, locate, walk
 from .quadtree import Grid
 from .spokes import Spokes, Stars, spokes
@@ -45,6 +45,16 @@ from .spokes import Spokes, Stars, spokes
 if TYPE_CHECKING:
     from .memo import Memo
     from .zonemap import CutZone
+
+
+#: A Fig. 6 split reaches the cells across its star's cell's sides (the bulges), so the cells
+#: within this many of the star's cell must all be meshed at one depth. Checked before cutting
+#: on the star's lattice cell, and after repelling on the cell it moved into (``cut.cut``): a
+#: star near a side may move into the neighbour's cell, which the check before cutting cannot
+#: know. (It used to be 2 around the lattice cell, every cell the split could reach wherever
+#: the star moved: on text, with corners two to four cells apart, a tilt zone grew over one
+#: block after another until it covered the word.)
+SPLIT_REACH = 1
 
 
 @dataclass(frozen=True)
@@ -170,6 +180,14 @@ def cut(
     if conflicts:
         return Polygons.unresolved(conflicts, retry)
     stars = _stars(walked, key, pts, pt_cell, curves)
+    if zone is not None and len(stars):
+        # The split reaches the star's (moved) cell and the cells across its sides, so all of
+        # them are meshed at this depth: the star's cell has no side on a zone's border.
+        around = zone.allowed(cells_around(stars.cell, SPLIT_REACH))
+        around = around.reshape(len(stars), (2 * SPLIT_REACH + 1) ** 2)
+        if not around.all():
+            at = stars.xy[~around.all(axis=1)]
+            return Polygons.unresolved([Conflict(Reason.CORNER_AT_BORDER, at)])
     crossed = walked.nodes.take(walked.nodes.is_cross)
     n_nodes, n_pts = len(key), len(pts)
     split = spokes(stars, chords, crossed, pre, n_nodes + n_pts, widest_part, memo)

@@ -30,7 +30,7 @@ from . import tolerances as tol
 from .conflicts import Attempt, Conflict, Reason
 from .crossings import side_crossings
 from .curves import Curves, Guides, point_guides
-from .cut import Polygons, cut
+from .cut import SPLIT_REACH, Polygons, cut
 from .domain import ValidDomain
 from .geometry import clipped_to_boxes, corner_deviations, segment_box_distance
 from .keys import (
@@ -277,7 +277,9 @@ def cut_depths(job: MeshJob, cuts: dict, depths, plan) -> DepthCuts:
 
 def _split_blocks(job: MeshJob, grid: Grid, part: LevelPart):
     """Kept vertices and isolated points split their cell and the cells beside it (Fig. 6):
-    the block of cells two around them must be cut, at this depth (with a zone, inside it).
+    the cells two around them are cut (repelling may move their corners), and with a zone the
+    cells within ``SPLIT_REACH`` must be this depth's (``cut.cut`` checks again where the star
+    moved).
     Returns the part with those cells (and the zone's subdivided cells) added, and the
     blocks' sorted cell keys."""
     curves = job.curves
@@ -290,18 +292,18 @@ def _split_blocks(job: MeshJob, grid: Grid, part: LevelPart):
             at_border = straddles_border(part.zone.allowed, block)
             if at_border.any():
                 return Attempt.failed(Conflict(Reason.CORNER_AT_BORDER, split_at[at_border]))
-        blocks = dilate(block, 2, grid.n)
+        blocks = dilate(block, 2, grid.n)  # repelling may move the corners of all of these
         cells = unique_cells(np.concatenate([cells, key_cells(blocks)]))
     if part.zone is not None and len(part.zone.subdivided):
         cells = unique_cells(np.concatenate([cells, key_cells(part.zone.subdivided)]))
     return Attempt.made((replace(part, cells=cells), blocks))
 
 
-def straddles_border(allowed, block: np.ndarray) -> np.ndarray:
-    """``(k,) bool``: the kept vertices or points in the cells ``block (k, 2)`` whose block of
-    5 × 5 cells (the cells a Fig. 6 split reaches: its moved cell may be a lattice cell's
-    neighbour) has a cell that ``allowed(cells)`` refuses: the block would straddle a border."""
-    inside = allowed(cells_around(block, 2)).reshape(len(block), 25)
+def straddles_border(allowed, block: np.ndarray, reach: int = SPLIT_REACH) -> np.ndarray:
+    """``(k,) bool``: the kept vertices or points in the cells ``block (k, 2)`` with a cell
+    within ``reach`` of theirs that ``allowed(cells)`` refuses: their split would straddle a
+    border."""
+    inside = allowed(cells_around(block, reach)).reshape(len(block), (2 * reach + 1) ** 2)
     return ~inside.all(axis=1)
 
 

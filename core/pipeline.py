@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from functools import partial
 
 import numpy as np
@@ -33,7 +34,7 @@ from .assemble import Refined, finish
 from .bands import mesh_by_bands
 from .curves import Curves
 from .domain import Domain, ValidDomain, polyline_length
-from .errors import InvalidOptionError
+from .errors import InvalidOptionError, QuadMeshError
 from .geometry import segment_tree
 from .keys import pack
 from .level import MeshJob, cut_level
@@ -180,7 +181,31 @@ def _mesh(job: MeshJob) -> tuple[QuadMesh, dict]:
     refined = mesh_by_zones(job, first, failure, unrefined)
     if refined is None:
         refined = mesh_by_bands(job, first, failure, misses=misses)
+    elif misses is not None:
+        refined = _bands_where_zones_miss(job, refined, misses, first, failure)
     return refined.mesh, refined.stats()
+
+
+def _bands_where_zones_miss(job: MeshJob, zoned: Refined, misses, first, failure) -> Refined:
+    """With the tilt variant, a zone mesh that keeps quads outside the bound (zones stopped:
+    the share, the rounds, misses that did not fall) against the band mesh, whose rounds go on
+    while they halve the misses: the bands' where they at least halve the zones' misses, as
+    each of their rounds must. A word of text at extent / 60 whose zones reach most of it kept
+    14 quads out of [45°, 135°] where bands keep one; where the misses are the input's own
+    (curves crossing at 8°), bands made 4.4 times the quads for one miss fewer."""
+    left = misses(zoned.mesh)
+    if left.ok:
+        return zoned
+    # Bands as far as they are tried for misses alone (a shoreline's bands: 565,754 quads).
+    limit = min(job.settings.max_elements, tol.MAX_SOFT_QUADS)
+    capped = replace(job, settings=replace(job.settings, max_elements=limit))
+    try:
+        banded = mesh_by_bands(capped, first, failure, misses=misses)
+    except QuadMeshError:
+        return zoned
+    after = misses(banded.mesh)
+    fewer = 0 if after.ok else len(after.places())
+    return banded if 2 * fewer <= len(left.places()) else zoned
 
 
 def curve_fit(job: MeshJob, mesh: QuadMesh) -> dict:

@@ -27,7 +27,7 @@ from .conflicts import Attempt
 from .keys import KeyTable, cell_keys, dilate, key_cells
 from .level import LevelPart, MeshJob, cut_level, straddles_border
 from .quadtree import Grid
-from .zonemap import CutZone
+from .zonemap import ZONE_POLICY, CutZone
 
 #: A probe cuts the cells within this many cells of the vertices it asks about: room for their
 #: Fig. 6 blocks (two cells), away from the window's edge.
@@ -88,11 +88,12 @@ class WindowScope:
         kept[self.demoted] = False
         idx = np.flatnonzero(kept)
         block = grid.cell_of(curves.xy[idx])
-        kept[idx] = allowed(block) & ~straddles_border(allowed, block)
+        reach = ZONE_POLICY[job.settings.quality].block_reach
+        kept[idx] = allowed(block) & ~straddles_border(allowed, block, reach)
         points = np.reshape(job.dom.points, (-1, 2))
         if len(points):
             block = grid.cell_of(points)
-            points = points[allowed(block) & ~straddles_border(allowed, block)]
+            points = points[allowed(block) & ~straddles_border(allowed, block, reach)]
         chains = allowed(grid.cell_of(curves.xy[curves.first_vertex]))
         return LevelPart(
             cells[allowed(cells)], kept, points, chains, curves.xy[curves.tip], None, zone

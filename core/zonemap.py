@@ -34,6 +34,7 @@ from functools import partial
 import numpy as np
 
 from .conflicts import Reason
+from .cut import SPLIT_REACH
 from .keys import KeyTable, cell_keys, cells_around, dilate, grid_key, key_cells, pack
 from .level import LevelCut, LevelPart, MeshJob, straddles_border
 from .quadtree import Grid
@@ -49,22 +50,29 @@ class ZonePolicy:
     """What refines in zones with one quality variant: the conflict ``reasons`` zones handle
     (any other goes to bands), and whether a kept vertex whose Fig. 6 block would straddle a
     zone border is demoted there (``demote_at_borders``, carried by chords) instead of the
-    zone growing over its block, and the ``rounds`` of zone refinement (each cuts again the
-    depths that changed) before whole bands refine instead."""
+    zone growing over its block, the ``block_reach`` of that block (the cells within it of
+    the vertex's cell) and the ``rounds`` of zone refinement (each cuts again the depths that
+    changed) before whole bands refine instead."""
 
     reasons: tuple[Reason, ...]
     demote_at_borders: bool
+    block_reach: int
     rounds: int
 
 
-#: The paper variant refines every conflict kind in zones (issue 16 item 1): its bound at a
-#: demoted vertex is the cut quads' own, which the angle check holds (``angle_misses``), so a
-#: border may pass between two kept vertices' blocks; growing the zone over each block it met
-#: made zones percolate along shorelines with a corner every two cells, and bands refine
-#: whole shorelines. The tilt variant keeps [45°, 135°] at every corner, which a chord through
-#: a demoted corner does not (the text at 1/50 with tilt: 7 quads out of it instead of 0), so
-#: it keeps its corners and its zones only for narrow places — two curve pieces closer than a
-#: cell, loops smaller than one — and its angle misses (docs/design.md section 6a).
+#: Both variants refine every conflict kind in zones (issues 15 item 2 and 16 item 1). The
+#: paper variant's bound at a demoted vertex is the cut quads' own, which the angle check
+#: holds (``angle_misses``), so a border may pass between two kept vertices' blocks; growing
+#: the zone over each block it met made zones percolate along shorelines with a corner every
+#: two cells. The tilt variant keeps [45°, 135°] at every corner, which a chord through a
+#: demoted corner does not (the text at 1/50: 7 quads out of it instead of 0), so it keeps its
+#: corners and its zones grow over the blocks they meet, as far as its split reaches (one
+#: cell around the star's: ``cut.SPLIT_REACH``; with two, every cell the split could reach
+#: wherever repelling moves the star, a zone on text grew from corner to corner over the
+#: word and went to bands). The paper variant keeps the wider block (``block_reach``) for
+#: its demotion: demoting only where the split itself would straddle a border kept the
+#: corners of a headland a cell from a border whose tip then dipped across it, and neither
+#: depth meshed the tip (Hispaniola at extent / 80; docs/design.md section 6a).
 #: Rounds: a place zones resolve takes 2-4 (one per halving, one or two to widen a border);
 #: with every kind in zones each border finds the places of its own (an excursion, a border
 #: corner, a transition's angle) and a real shoreline takes 13-30 rounds (Skye and Hispaniola
@@ -72,12 +80,8 @@ class ZonePolicy:
 #: rounds chase angle misses, and with 40 a random polygon arrangement went from 6,843 quads
 #: to 33,459.
 ZONE_POLICY = {
-    "paper": ZonePolicy(tuple(Reason), demote_at_borders=True, rounds=40),
-    "tilt": ZonePolicy(
-        (Reason.CLOSE_CURVES, Reason.LOOP_IN_CELL, Reason.ANGLE_BOUND),
-        demote_at_borders=False,
-        rounds=12,
-    ),
+    "paper": ZonePolicy(tuple(Reason), demote_at_borders=True, block_reach=2, rounds=40),
+    "tilt": ZonePolicy(tuple(Reason), demote_at_borders=False, block_reach=SPLIT_REACH, rounds=12),
 }
 
 _SIDES = ((0, -1), (1, 0), (0, 1), (-1, 0))  # S, E, N, W neighbours
@@ -305,4 +309,5 @@ def demoted_at_borders(job: MeshJob, zones: Zones, d: int) -> np.ndarray:
     block = grid.cell_of(curves.xy[idx])
     mine = zones.active(d, block)
     idx, block = idx[mine], block[mine]
-    return idx[straddles_border(partial(zones.active, d), block)]
+    reach = ZONE_POLICY[job.settings.quality].block_reach
+    return idx[straddles_border(partial(zones.active, d), block, reach)]

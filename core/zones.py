@@ -288,10 +288,11 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 16)
             crowded = curve_clearance(tree, xy) < tol.MIN_CORNER_CLEARANCE * fine.size
             if crowded.any():
                 grown = grown.refine(e - 1, fine.cell_of(xy[crowded]) >> 1)
+        policy = ZONE_POLICY[job.settings.quality]
         for e in range(grown.depths):
             grid = base.halved(e)
             kept = job.kept(grid.size)
-            demotes = ZONE_POLICY[job.settings.quality].demote_at_borders
+            demotes = policy.demote_at_borders
             if demotes:
                 kept = kept & job.curves.fixed
             at = [job.curves.xy[kept], points]
@@ -299,7 +300,7 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 16)
                 at.append(job.curves.xy[undemotable(job, e, demoted_at_borders(job, grown, e))])
             block = grid.cell_of(np.concatenate(at))
             block = block[grown.active(e, block)]
-            split = straddles_border(partial(grown.active, e), block)
+            split = straddles_border(partial(grown.active, e), block, policy.block_reach)
             if split.any():
                 grown = grown_at(grown, e, block[split])
         if grown.same_as(zones):

@@ -2,8 +2,10 @@
 L/T/U shapes, crossing outlines. Each domain is what it claims to be, and meshes at every size
 of the corpus in both variants into a mesh that keeps every invariant and every angle within
 the paper variant's cut-corner bound [26.57°, 153.43°]; on the generated families the tilt
-variant keeps [45°, 135°] too. On glyphs the tilt's bound is not claimed yet:
-``tools/corner_report.py`` measures where it stands."""
+variant keeps [45°, 135°] too, and on text at extent / 120 (each font's word and a second
+one) it keeps [45°, 135°] with local refinement. At the coarser corpus sizes, where strokes are
+thinner than a cell, the tilt's bound on glyphs is not claimed: ``tools/corner_report.py``
+measures where it stands."""
 
 from __future__ import annotations
 
@@ -16,10 +18,12 @@ import core
 from core import tolerances as tol
 from core.fonts import read_text_curves
 from core.geometry import corner_angles
+from core.quality import boundary_size
 
 from .corpus import (
     FAMILIES,
     FONT_DIR,
+    FONTS,
     MIN_CORNER,
     SIZES,
     cases,
@@ -78,6 +82,32 @@ def test_sharp_corners_keep_the_variants_bound(family, seed, frac, quality):
             float(angles.min()),
             float(angles.max()),
         )
+
+
+#: Each font of the corpus with its own word and a second one that no other test meshes.
+TEXT = [(c.name.split(":")[0], c.name.split(":")[1]) for c in cases("glyphs")] + [
+    (font, "Typeface") for font in FONTS
+]
+
+
+@pytest.mark.parametrize("font, word", TEXT, ids=[f"{f}:{w}" for f, w in TEXT])
+def test_text_keeps_45_to_135_and_refines_locally(font, word):
+    """Issue 15 items 1 and 2 on text at extent / 120, where a cell is finer than the strokes
+    but coarser than the serifs, counters and flattening kinks: with the tilt variant every
+    angle is within [45°, 135°] (a font's corner below 45° keeping its own), and the cells
+    refine in zones, not along whole outlines: half of the boundary length (length-weighted
+    median) lies on edges of 0.35–0.65 of the asked size."""
+    valid = core.Domain.from_text(word, FONT_DIR / f"{font}.ttf").validated("evenodd")
+    s = valid.extent / 120
+    mesh = core.quad_mesh(valid, size=s, quality="tilt")
+    assert_valid_mesh(mesh, valid)
+    own = own_corner_angles(mesh, valid, 45.0 - 1e-9)
+    angles = np.where(own, 45.0, corner_angles(mesh.corners()))
+    assert angles.min() >= 45.0 - 1e-9 and angles.max() <= 135.0 + 1e-9, (
+        float(angles.min()),
+        float(angles.max()),
+    )
+    assert 0.35 <= boundary_size(mesh) / s <= 0.65, boundary_size(mesh) / s
 
 
 @settings(max_examples=24, deadline=None, derandomize=True)
