@@ -57,6 +57,14 @@ if TYPE_CHECKING:
 SPLIT_REACH = 1
 
 
+def straddles_border(allowed, block: np.ndarray, reach: int = SPLIT_REACH) -> np.ndarray:
+    """``(k,) bool``: the kept vertices or points in the cells ``block (k, 2)`` with a cell
+    within ``reach`` of theirs that ``allowed(cells)`` refuses: their split would straddle a
+    border."""
+    inside = allowed(cells_around(block, reach)).reshape(len(block), (2 * reach + 1) ** 2)
+    return ~inside.all(axis=1)
+
+
 @dataclass(frozen=True)
 class Polygons:
     """The cut polygons inside the domain as half-edges, ready for midpoint subdivision.
@@ -183,11 +191,9 @@ def cut(
     if zone is not None and len(stars):
         # The split reaches the star's (moved) cell and the cells across its sides, so all of
         # them are meshed at this depth: the star's cell has no side on a zone's border.
-        around = zone.allowed(cells_around(stars.cell, SPLIT_REACH))
-        around = around.reshape(len(stars), (2 * SPLIT_REACH + 1) ** 2)
-        if not around.all():
-            at = stars.xy[~around.all(axis=1)]
-            return Polygons.unresolved([Conflict(Reason.CORNER_AT_BORDER, at)])
+        at_border = straddles_border(zone.allowed, stars.cell)
+        if at_border.any():
+            return Polygons.unresolved([Conflict(Reason.CORNER_AT_BORDER, stars.xy[at_border])])
     crossed = walked.nodes.take(walked.nodes.is_cross)
     n_nodes, n_pts = len(key), len(pts)
     split = spokes(stars, chords, crossed, pre, n_nodes + n_pts, widest_part, memo)

@@ -30,13 +30,12 @@ from . import tolerances as tol
 from .conflicts import Attempt, Conflict, Reason
 from .crossings import side_crossings
 from .curves import Curves, Guides, point_guides
-from .cut import SPLIT_REACH, Polygons, cut
+from .cut import Polygons, cut, straddles_border
 from .domain import ValidDomain
 from .geometry import clipped_to_boxes, corner_deviations, segment_box_distance
 from .keys import (
     cell_corner_keys,
     cell_keys,
-    cells_around,
     corner_cells,
     dilate,
     key_cells,
@@ -278,7 +277,7 @@ def cut_depths(job: MeshJob, cuts: dict, depths, plan) -> DepthCuts:
 def _split_blocks(job: MeshJob, grid: Grid, part: LevelPart):
     """Kept vertices and isolated points split their cell and the cells beside it (Fig. 6):
     the cells two around them are cut (repelling may move their corners), and with a zone the
-    cells within ``SPLIT_REACH`` must be this depth's (``cut.cut`` checks again where the star
+    cells within ``cut.SPLIT_REACH`` must be this depth's (``cut.cut`` checks again where the star
     moved).
     Returns the part with those cells (and the zone's subdivided cells) added, and the
     blocks' sorted cell keys."""
@@ -297,14 +296,6 @@ def _split_blocks(job: MeshJob, grid: Grid, part: LevelPart):
     if part.zone is not None and len(part.zone.subdivided):
         cells = unique_cells(np.concatenate([cells, key_cells(part.zone.subdivided)]))
     return Attempt.made((replace(part, cells=cells), blocks))
-
-
-def straddles_border(allowed, block: np.ndarray, reach: int = SPLIT_REACH) -> np.ndarray:
-    """``(k,) bool``: the kept vertices or points in the cells ``block (k, 2)`` with a cell
-    within ``reach`` of theirs that ``allowed(cells)`` refuses: their split would straddle a
-    border."""
-    inside = allowed(cells_around(block, reach)).reshape(len(block), (2 * reach + 1) ** 2)
-    return ~inside.all(axis=1)
 
 
 def _corners(job: MeshJob, grid: Grid, part: LevelPart, scope: Scope, d: int):

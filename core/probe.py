@@ -24,8 +24,9 @@ from __future__ import annotations
 import numpy as np
 
 from .conflicts import Attempt
+from .cut import straddles_border
 from .keys import KeyTable, cell_keys, dilate, key_cells
-from .level import LevelPart, MeshJob, cut_level, straddles_border
+from .level import LevelPart, MeshJob, cut_level
 from .quadtree import Grid
 from .zonemap import ZONE_POLICY, CutZone
 

@@ -34,9 +34,9 @@ from functools import partial
 import numpy as np
 
 from .conflicts import Reason
-from .cut import SPLIT_REACH
+from .cut import SPLIT_REACH, straddles_border
 from .keys import KeyTable, cell_keys, cells_around, dilate, grid_key, key_cells, pack
-from .level import LevelCut, LevelPart, MeshJob, straddles_border
+from .level import LevelCut, LevelPart, MeshJob
 from .quadtree import Grid
 from .repel import CornerPositions
 

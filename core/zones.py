@@ -26,8 +26,9 @@ from .assemble import Refined, finish
 from .bands import bands_of
 from .conflicts import Attempt, Conflict, Reason
 from .curves import Curves
+from .cut import straddles_border
 from .geometry import corner_angles
-from .level import MeshJob, straddles_border
+from .level import MeshJob
 from .mesh import CUT, DEFORMED, TRANSITION
 from .options import estimated_quads
 from .pieces import cut_zone_depths, piece_name
@@ -278,6 +279,7 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 16)
       (``demoted_at_borders``)."""
     base, tree = job.base, job.tree
     points = np.reshape(job.dom.points, (-1, 2))
+    policy = ZONE_POLICY[job.settings.quality]
     for _ in range(rounds):
         grown = zones
         for e in range(1, min(zones.depths, len(levels) + 1)):
@@ -288,7 +290,6 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 16)
             crowded = curve_clearance(tree, xy) < tol.MIN_CORNER_CLEARANCE * fine.size
             if crowded.any():
                 grown = grown.refine(e - 1, fine.cell_of(xy[crowded]) >> 1)
-        policy = ZONE_POLICY[job.settings.quality]
         for e in range(grown.depths):
             grid = base.halved(e)
             kept = job.kept(grid.size)
