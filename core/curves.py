@@ -169,6 +169,12 @@ class Curves:
         keep[idx[picked]] = True
         return keep
 
+    def scale_turns(self, s: float) -> np.ndarray:
+        """``(V,)`` degrees: each vertex's turn at cell size ``s`` (between the chords to the
+        curve's points ``KEPT_SCALE`` × s before and after it; ``kept``)."""
+        arc, total = self._arc()
+        return self._scale_turn(arc, total, tol.KEPT_SCALE * s)
+
     def _arc(self) -> tuple[np.ndarray, np.ndarray]:
         """``(V,)`` each vertex's arc length along its chain, and ``(n_chains,)`` each chain's
         length (closed chains with their closing segment)."""

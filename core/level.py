@@ -78,6 +78,16 @@ class MeshJob:
         angle = self.settings.sharp_angle
         return self.memo.get(("kept", s), lambda: self.curves.kept(angle, s))
 
+    def demotable(self, s: float, below: float) -> np.ndarray:
+        """``(V,) bool``: the vertices kept at cell size ``s`` that a zone border may demote:
+        neither junctions nor input points, turning by less than ``below`` degrees at the
+        cell's scale (``Curves.scale_turns``)."""
+        kept = self.kept(s) & ~self.curves.fixed
+        if math.isinf(below):
+            return kept
+        turn = self.memo.get(("scale turn", s), lambda: self.curves.scale_turns(s))
+        return kept & (turn < below)
+
     def cells_near_boxes(self, grid: Grid, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """``(k, 2)`` cells of ``grid`` within δ of the curves, of those inside the boxes
         ``lo``–``hi (b, 2)``: the part of a zone or window. Each segment is sampled only where

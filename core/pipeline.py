@@ -43,7 +43,7 @@ from .mesh import QuadMesh, border_edges_of
 from .options import Settings, StageTimer, estimated_quads, quads_for
 from .sizing import item_depths
 from .zonemap import Zones, ZoneScope
-from .zones import angle_misses, mesh_by_zones
+from .zones import angle_misses, mesh_by_zones, misses_of, strays
 
 
 def quad_mesh(
@@ -192,20 +192,31 @@ def _bands_where_zones_miss(job: MeshJob, zoned: Refined, misses, first, failure
     while they halve the misses: the bands' where they at least halve the zones' misses, as
     each of their rounds must. A word of text at extent / 60 whose zones reach most of it kept
     14 quads out of [45°, 135°] where bands keep one; where the misses are the input's own
-    (curves crossing at 8°), bands made 4.4 times the quads for one miss fewer."""
+    (curves crossing at 8°), bands made 4.4 times the quads for one miss fewer.
+
+    Where the zones keep quads outside the paper variant's bound away from the kept corners,
+    which the tilt variant keeps where it cannot keep its own (issue 16 item 6;
+    ``zones.strays``), bands are made as far as ``max_elements`` allows, and taken where they
+    keep fewer quads outside it (Hispaniola at extent / 80: 22,517 quads in zones with
+    slivers of 11.5° and 165.3° on spits thinner than a cell, 1,533,296 by bands within
+    29.4°–149.6°); bands with more are never taken (``zones.Misses``)."""
     left = misses(zoned.mesh)
     if left.ok:
         return zoned
+    was = misses_of(job, zoned.mesh, left)
     # Bands as far as they are tried for misses alone (a shoreline's bands: 565,754 quads).
-    limit = min(job.settings.max_elements, tol.MAX_SOFT_QUADS)
+    limit = job.settings.max_elements
+    if not strays(job, zoned.mesh):
+        limit = min(limit, tol.MAX_SOFT_QUADS)
     capped = replace(job, settings=replace(job.settings, max_elements=limit))
     try:
         banded = mesh_by_bands(capped, first, failure, misses=misses)
     except QuadMeshError:
         return zoned
-    after = misses(banded.mesh)
-    fewer = 0 if after.ok else len(after.places())
-    return banded if 2 * fewer <= len(left.places()) else zoned
+    now = misses_of(job, banded.mesh, misses(banded.mesh))
+    if now.severe < was.severe:
+        return banded
+    return banded if now.severe <= was.severe and 2 * now.places <= was.places else zoned
 
 
 def curve_fit(job: MeshJob, mesh: QuadMesh) -> dict:

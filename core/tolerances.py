@@ -134,6 +134,17 @@ KEPT_MERGE = 0.5
 #: precondition) stay below 15° and only bends tighter than about a cell turn like a corner.
 KEPT_SCALE = 0.5
 
+#: With the tilt variant, a kept vertex whose Fig. 6 block a zone border would cut through is
+#: demoted there (carried by chords) when it turns by less than this (degrees) at the cell's
+#: scale: a kink of a shoreline rather than a corner of a glyph. Where a chord's midpoint lands
+#: on such a kink the boundary bends there by the kink's turn θ, and the interior angle
+#: 180° ∓ θ is split by the one edge to the polygon's centre: within [45°, 135°] with an even
+#: split up to θ = 90°, and with 15° to spare each way at 60°. (On the glyph corpus 95 % of the
+#: kept corners turn by more; on the GSHHG maps two thirds turn by less, and without demotion
+#: the tilt zones grew over one block after another until bands took over.) Junctions and
+#: input points are never demoted; the paper variant demotes at any turn.
+DEMOTABLE_TURN = 60.0
+
 #: A chord's midpoint lies on the curve. Where it moved there from the chord's middle by more
 #: than this fraction of its distance to the centre of the meshed polygon beside it, that
 #: polygon's quads would flatten towards 180° at the vertex average (a thin polygon between a

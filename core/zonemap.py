@@ -21,18 +21,21 @@ the two cuts must conform, which takes three rules (docs/design.md section 6a):
 
 Zones nest with a margin: every cell within ``ZONE_RING`` cells of a refined cell is itself at
 that depth or deeper, so depths that are two apart never touch and the subdivided rings on
-either side of a border never coincide. With the paper variant a kept vertex whose Fig. 6
-block a border would cut through is demoted at that depth (``demoted_at_borders``).
+either side of a border never coincide. A kept vertex whose Fig. 6 block a border would cut
+through is demoted at that depth (``demoted_at_borders``): any with the paper variant, a kink
+turning less than ``DEMOTABLE_TURN`` with tilt.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
 
+from . import tolerances as tol
 from .conflicts import Reason
 from .cut import SPLIT_REACH, straddles_border
 from .keys import KeyTable, cell_keys, cells_around, dilate, grid_key, key_cells, pack
@@ -48,16 +51,19 @@ ZONE_RING = 2
 @dataclass(frozen=True)
 class ZonePolicy:
     """What refines in zones with one quality variant: the conflict ``reasons`` zones handle
-    (any other goes to bands), and whether a kept vertex whose Fig. 6 block would straddle a
-    zone border is demoted there (``demote_at_borders``, carried by chords) instead of the
-    zone growing over its block, the ``block_reach`` of that block (the cells within it of
-    the vertex's cell) and the ``rounds`` of zone refinement (each cuts again the depths that
-    changed) before whole bands refine instead."""
+    (any other goes to bands), which kept vertices whose Fig. 6 block would straddle a zone
+    border are demoted there (carried by chords) instead of the zone growing over their block
+    — those turning by less than ``demote_below`` degrees at the cell's scale (inf: all but
+    junctions and input points) —, the ``block_reach`` of that block (the cells within it of
+    the vertex's cell), the ``rounds`` of zone refinement (each cuts again the depths that
+    changed) before whole bands refine instead, and of those the ``miss_rounds`` after the
+    first mesh, which refine for its angle misses (``zones.angle_misses``)."""
 
     reasons: tuple[Reason, ...]
-    demote_at_borders: bool
+    demote_below: float
     block_reach: int
     rounds: int
+    miss_rounds: int
 
 
 #: Both variants refine every conflict kind in zones (issues 15 item 2 and 16 item 1). The
@@ -65,8 +71,10 @@ class ZonePolicy:
 #: holds (``angle_misses``), so a border may pass between two kept vertices' blocks; growing
 #: the zone over each block it met made zones percolate along shorelines with a corner every
 #: two cells. The tilt variant keeps [45°, 135°] at every corner, which a chord through a
-#: demoted corner does not (the text at 1/50: 7 quads out of it instead of 0), so it keeps its
-#: corners and its zones grow over the blocks they meet, as far as its split reaches (one
+#: demoted corner does not (the text at 1/50: 7 quads out of it instead of 0), so it demotes
+#: only kinks (``DEMOTABLE_TURN``: a shoreline's, not a glyph's corners; without, its zones on
+#: Skye at extent / 80 grew into bands, 565,754 quads) and its zones grow over the other
+#: blocks they meet, as far as its split reaches (one
 #: cell around the star's: ``cut.SPLIT_REACH``; with two, every cell the split could reach
 #: wherever repelling moves the star, a zone on text grew from corner to corner over the
 #: word and went to bands). The paper variant keeps the wider block (``block_reach``) for
@@ -76,12 +84,22 @@ class ZonePolicy:
 #: Rounds: a place zones resolve takes 2-4 (one per halving, one or two to widen a border);
 #: with every kind in zones each border finds the places of its own (an excursion, a border
 #: corner, a transition's angle) and a real shoreline takes 13-30 rounds (Skye and Hispaniola
-#: at extent / 80 to / 320), which 12 cut short into bands. The tilt variant's 12 stay: its
-#: rounds chase angle misses, and with 40 a random polygon arrangement went from 6,843 quads
+#: at extent / 80 to / 320), which 12 cut short into bands. The tilt variant takes 40 too
+#: (with 12, Hispaniola at extent / 80 and / 160 ran out before its first mesh and went to
+#: bands, 1,533,296 quads), but only 12 once it has a mesh (``miss_rounds``): those rounds
+#: chase angle misses, and with 40 of them a random polygon arrangement went from 6,843 quads
 #: to 33,459.
 ZONE_POLICY = {
-    "paper": ZonePolicy(tuple(Reason), demote_at_borders=True, block_reach=2, rounds=40),
-    "tilt": ZonePolicy(tuple(Reason), demote_at_borders=False, block_reach=SPLIT_REACH, rounds=12),
+    "paper": ZonePolicy(
+        tuple(Reason), demote_below=math.inf, block_reach=2, rounds=40, miss_rounds=40
+    ),
+    "tilt": ZonePolicy(
+        tuple(Reason),
+        demote_below=tol.DEMOTABLE_TURN,
+        block_reach=SPLIT_REACH,
+        rounds=40,
+        miss_rounds=12,
+    ),
 }
 
 _SIDES = ((0, -1), (1, 0), (0, 1), (-1, 0))  # S, E, N, W neighbours
@@ -293,19 +311,21 @@ class ZoneScope:
 
 
 def demoted_at_borders(job: MeshJob, zones: Zones, d: int) -> np.ndarray:
-    """With the paper variant (``ZONE_POLICY``): indices of the vertices kept at depth ``d``'s
-    size, in its cells, whose Fig. 6 block would straddle a border of ``zones``: they are not
+    """Indices of the vertices kept at depth ``d``'s size, in its cells, that the variant
+    demotes (``ZonePolicy.demote_below``) and whose Fig. 6 block would straddle a border of
+    ``zones``: they are not
     corners at this depth but carried by chords, like the other detail below the cell
     (docs/design.md section 5c). A border can then pass between two kept vertices' blocks,
     where growing the zone over each block it meets made it percolate along a shoreline with
     a corner every two cells (Skye's first zone of 75 cells grew to 2,021). Junctions and
     points on a curve are never demoted: the zone grows over their blocks
     (``widened_before_cutting``)."""
-    if not zones.refined or not ZONE_POLICY[job.settings.quality].demote_at_borders:
+    below = ZONE_POLICY[job.settings.quality].demote_below
+    if not zones.refined or below <= 0:
         return np.zeros(0, np.int64)
     grid = job.base.halved(d)
     curves = job.curves
-    idx = np.flatnonzero(job.kept(grid.size) & ~curves.fixed)
+    idx = np.flatnonzero(job.demotable(grid.size, below))
     block = grid.cell_of(curves.xy[idx])
     mine = zones.active(d, block)
     idx, block = idx[mine], block[mine]

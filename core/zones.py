@@ -69,21 +69,26 @@ def mesh_by_zones(
     ``WIDENINGS_IN_A_ROW`` rounds that only widen; whole bands refine instead.
 
     A mesh that only misses the angle bound somewhere is kept (``best``: the unrefined one to
-    start with, whose misses ``failure`` names): where zones cannot do better, it is the
-    answer, never a refusal. Refining for misses goes on until ``STALE_ROUNDS`` rounds in a row
-    leave no fewer of them (a miss that halvings do not remove is not the cells' size: two
-    curves meeting at a small angle just outside a kept vertex's block, say)."""
+    start with, whose misses ``failure`` names; the best is the one that misses least,
+    ``Misses``): where zones cannot do better, it is the answer, never a refusal. Refining for
+    misses goes on until ``STALE_ROUNDS`` rounds in a row leave no fewer of them (a miss that
+    halvings do not remove is not the cells' size: two curves meeting at a small angle just
+    outside a kept vertex's block, say), or for ``ZonePolicy.miss_rounds`` rounds."""
     policy = ZONE_POLICY[job.settings.quality]
     reasons = policy.reasons
     if not all(c.reason in reasons for c in failure.conflicts):
         return best or _use_bands(f"{failure.reason} (not a place zones refine)")
-    misses = len(failure.places()) if best is not None else math.inf
+    misses = misses_of(job, best.mesh, failure) if best is not None else NO_MESH
     zones = Zones()
     cuts = {0: {piece_name(zones, ZoneScope(zones, None), 0): first}}
     levels = [first.value] if first.ok else []
     stale = 0
     widening_run = _Run()
+    after_mesh = 0  # rounds since the first mesh: refining for its misses
     for _round in range(policy.rounds):
+        after_mesh += best is not None
+        if after_mesh > policy.miss_rounds:
+            return best
         zones, widening = refined_zones(job, zones, failure)
         if zones is None:
             return best
@@ -97,10 +102,10 @@ def mesh_by_zones(
                 failure = result
                 continue
             failure = angle_misses(job, result.value)
-            left = 0 if failure.ok else len(failure.places())
+            left = misses_of(job, result.value, failure)
             if left >= misses:
                 stale += 1
-                log.info("refining leaves %d quads outside the angle bound, not fewer", left)
+                log.info("refining leaves %s quads outside the angle bound, not fewer", left)
                 if stale >= STALE_ROUNDS:
                     return best
                 continue
@@ -148,21 +153,77 @@ def angle_misses(job: MeshJob, mesh) -> Attempt[None]:
 
     In both, a quad's angle that fills an input corner below the bound on its own (both its
     edges on the curves) is that corner's own angle, which no refinement changes: it is left."""
-    if mesh.origin is None:
+    centre = _outside(job, mesh, job.settings.quality)
+    if len(centre) == 0:
         return Attempt.made(None)
-    quality = job.settings.quality
+    return Attempt.failed(Conflict(Reason.ANGLE_BOUND, centre))
+
+
+class Misses(NamedTuple):
+    """How far a mesh misses the angle bound, worst first (tuples compare so): its quads
+    outside the paper variant's bound, which the tilt variant keeps where it cannot keep its
+    own (issue 16 item 6; always 0 with the paper variant, whose misses these are), and its
+    places outside the variant's own bound (``angle_misses``)."""
+
+    severe: float
+    places: float
+
+
+#: No mesh yet: any mesh misses less.
+NO_MESH = Misses(math.inf, math.inf)
+
+
+def misses_of(job: MeshJob, mesh, failure: Attempt) -> Misses:
+    """``Misses`` of ``mesh``, whose ``angle_misses`` are ``failure``."""
+    places = 0 if failure.ok else len(failure.places())
+    if places == 0 or job.settings.quality == "paper":
+        return Misses(0, places)
+    return Misses(len(_outside(job, mesh, "paper")), places)
+
+
+def strays(job: MeshJob, mesh) -> int:
+    """The tilt variant's quads outside the paper variant's bound that are not at a sharp
+    vertex of the input (turning by more than ``sharp_angle``): outside the cells of the kept
+    corners, whose splits the paper gives no bound, where issue 16 item 6 asks for it."""
+    return len(_outside(job, mesh, "paper", off_corners=True))
+
+
+def _outside(job: MeshJob, mesh, quality: str, off_corners: bool = False) -> np.ndarray:
+    """``(k, 2)``: the centres of ``mesh``'s quads that ``angle_misses`` looks at outside the
+    cut quads' bound of the variant ``quality``, those filling an input corner below it
+    left, and, ``off_corners``, those with a vertex at a sharp vertex of the input (turning by
+    more than ``sharp_angle``: a kept corner's, whose split the paper gives no bound)."""
+    if mesh.origin is None:
+        return np.zeros((0, 2))
     lo, hi = tol.transition_bounds(job.settings.delta, quality)[CUT]
     looked = (mesh.origin == CUT) | (mesh.origin == TRANSITION)
-    if quality == "tilt":
+    if job.settings.quality == "tilt":
         looked |= mesh.origin == DEFORMED
     corners = mesh.vertices[mesh.quads[looked]]
     ang = corner_angles(corners)
     out = (ang < lo - 1e-9) | (ang > hi + 1e-9)
     out[out] &= ~_fills_an_input_corner(job, corners, out, ang < lo - 1e-9)
-    centre = corners[out.any(axis=1)].mean(axis=1)
-    if len(centre) == 0:
-        return Attempt.made(None)
-    return Attempt.failed(Conflict(Reason.ANGLE_BOUND, centre))
+    bad = out.any(axis=1)
+    if off_corners and bad.any():
+        bad[bad] &= ~_at_sharp_vertices(job, corners[bad])
+    return corners[bad].mean(axis=1)
+
+
+def _at_sharp_vertices(job: MeshJob, corners: np.ndarray) -> np.ndarray:
+    """``(k,) bool``: the quads ``corners (k, 4, 2)`` with a vertex at a vertex of the input
+    curves that turns by more than ``sharp_angle`` (within ``ON_INPUT_CURVE`` of the
+    extent)."""
+    curves = job.curves
+
+    def sharp_vertices():
+        return shapely.STRtree(shapely.points(curves.xy[curves.turn > job.settings.sharp_angle]))
+
+    tree = job.memo.get("sharp vertices", sharp_vertices)
+    reach = tol.ON_INPUT_CURVE * job.dom.extent
+    near = tree.query(shapely.points(corners.reshape(-1, 2)), "dwithin", distance=reach)[0]
+    hit = np.zeros(len(corners) * 4, bool)
+    hit[near] = True
+    return hit.reshape(-1, 4).any(axis=1)
 
 
 def _fills_an_input_corner(job: MeshJob, corners, out, acute) -> np.ndarray:
@@ -273,10 +334,10 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 16)
       the coarser depths' corners as this round cut them.
     - A sharp corner or point splits the block of cells around it (Fig. 6), which must lie at
       one depth (``CORNER_AT_BORDER``): a neck whose ends are sharp corners would otherwise
-      take one round per halving. With the paper variant only junctions and points on a curve
-      count, and the kept vertices a probe finds their chords cannot carry
-      (``probe.undemotable``): its other kept vertices there are demoted instead
-      (``demoted_at_borders``)."""
+      take one round per halving. The kept vertices the variant demotes at borders
+      (``ZonePolicy.demote_below``: all but junctions and points on a curve with the paper
+      variant, kinks with tilt) count only where a probe finds their chords cannot carry the
+      curve (``probe.undemotable``); elsewhere they are demoted (``demoted_at_borders``)."""
     base, tree = job.base, job.tree
     points = np.reshape(job.dom.points, (-1, 2))
     policy = ZONE_POLICY[job.settings.quality]
@@ -293,9 +354,9 @@ def widened_before_cutting(job: MeshJob, zones: Zones, levels, rounds: int = 16)
         for e in range(grown.depths):
             grid = base.halved(e)
             kept = job.kept(grid.size)
-            demotes = policy.demote_at_borders
+            demotes = policy.demote_below > 0
             if demotes:
-                kept = kept & job.curves.fixed
+                kept = kept & ~job.demotable(grid.size, policy.demote_below)
             at = [job.curves.xy[kept], points]
             if demotes:
                 at.append(job.curves.xy[undemotable(job, e, demoted_at_borders(job, grown, e))])

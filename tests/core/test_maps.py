@@ -12,7 +12,9 @@ in zones over part of the shore only, and the size asked — half of the boundar
 (length-weighted median) on edges of 0.35–0.65 of it, an unrefined mesh's edges being about
 half a cell. The sizes whose boundary is still finer than that (more of the shore refined, or
 the kept corners splitting the unrefined chords) are marked as expected failures, strictly:
-they are issue 16's open work, and a change that makes one pass says so.
+they are issue 16's open work, and a change that makes one pass says so. With the tilt variant
+(Skye at extent / 80) they assert item 6: in zones, and within the paper variant's bound away from
+the input's sharp vertices.
 """
 
 from __future__ import annotations
@@ -22,10 +24,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import shapely
 
 import core
+from core import tolerances as tol
+from core.geometry import corner_angles
 from core.quality import boundary_size
 
+from .corpus import interior_angles
 from .invariants import assert_valid_mesh
 
 MAPS = Path(__file__).resolve().parent.parent / "data" / "maps"
@@ -66,10 +72,35 @@ REGIONS = {"skye_f": 1, "hispaniola_h": 2, "saimaa_h": 1}
 SIZES = {"skye_f": (80, 160, 320), "hispaniola_h": (80, 160, 320), "saimaa_h": (160, 320)}
 
 
+#: The maps and sizes meshed with the tilt variant too (issue 16 item 6): Skye's every vertex
+#: turns by more than 30°, two thirds of its kept corners by less than 60° at the cell's scale
+#: (kinks its zone borders demote, ``tolerances.DEMOTABLE_TURN``). By bands before session 22:
+#: 565,754 quads at extent / 80, boundary 0.008 of the size. One size: each tilt map takes
+#: 36-65 s (at / 160: 36,232 quads in zones, 43 % of the shore refined, 29.5°-141.0°).
+TILT_SIZES = {"skye_f": (80,)}
+
+
 @functools.cache
-def _mesh(name: str, k: int):
+def _mesh(name: str, k: int, quality: str = "paper"):
     domain = core.Domain.load(MAPS / f"{name}.json").validated()
-    return domain, core.quad_mesh(domain, size=domain.extent / k, quality="paper")
+    return domain, core.quad_mesh(domain, size=domain.extent / k, quality=quality)
+
+
+def _at_sharp_vertices(mesh, domain, sharp: float = 30.0) -> np.ndarray:
+    """``(F,) bool``: the quads with a vertex at a vertex of the input that turns by more than
+    ``sharp`` degrees (where a kept corner's cells are: the mesh's vertex there is the
+    input's own, within 1e-9 of the extent)."""
+    at = []
+    for face in domain.arrangement.regions:
+        for ring in (face.exterior, *face.interiors):
+            xy = np.asarray(ring.coords)[:-1]
+            turn = np.abs(180.0 - interior_angles(xy))
+            at.append(xy[turn > sharp])
+    tree = shapely.STRtree(shapely.points(np.concatenate(at)))
+    hit = np.zeros(mesh.n_vertices, bool)
+    near = tree.query(shapely.points(mesh.vertices), "dwithin", distance=1e-9 * domain.extent)
+    hit[near[0]] = True
+    return hit[mesh.quads].any(axis=1)
 
 
 CASES = [(name, k) for name in REGIONS for k in SIZES[name]]
@@ -119,3 +150,17 @@ def test_a_real_map_refines_only_part_of_its_shore(name, k):
 def test_a_real_map_keeps_the_size_asked_along_its_shore(name, k):
     domain, mesh = _mesh(name, k)
     assert 0.35 <= boundary_size(mesh) / (domain.extent / k) <= 0.65
+
+
+@pytest.mark.parametrize(("name", "k"), [(n, k) for n in TILT_SIZES for k in TILT_SIZES[n]])
+def test_tilt_keeps_the_paper_bound_on_a_kinked_shore(name, k):
+    """Where the tilt variant cannot keep [45°, 135°] on a kinked shoreline it keeps the paper
+    variant's [26.57°, 153.43°] outside the kept corners' cells (issue 16 item 6; here, every
+    quad not at a sharp vertex of the shore), and refines in zones over part of the shore."""
+    domain, mesh = _mesh(name, k, "tilt")
+    assert_valid_mesh(mesh, domain)
+    assert mesh.stats.get("refinement") == "zones"
+    assert mesh.stats["refined_length"] < 0.5 * mesh.stats["curve_length"]
+    angles = corner_angles(mesh.corners())[~_at_sharp_vertices(mesh, domain)]
+    bound = tol.variant_bound("paper", tol.DELTA)
+    assert angles.min() >= bound - 1e-9 and angles.max() <= 180.0 - bound + 1e-9
