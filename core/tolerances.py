@@ -139,10 +139,10 @@ KEPT_SCALE = 0.5
 #: scale: a kink of a shoreline rather than a corner of a glyph. Where a chord's midpoint lands
 #: on such a kink the boundary bends there by the kink's turn θ, and the interior angle
 #: 180° ∓ θ is split by the one edge to the polygon's centre: within [45°, 135°] with an even
-#: split up to θ = 90°, and with 15° to spare each way at 60°. (On the glyph corpus 95 % of the
-#: kept corners turn by more; on the GSHHG maps two thirds turn by less, and without demotion
-#: the tilt zones grew over one block after another until bands took over.) Junctions and
-#: input points are never demoted; the paper variant demotes at any turn.
+#: split up to θ = 90°, and with 15° to spare each way at 60°. (On the glyph corpus 94 % of the
+#: kept corners turn by more; on the GSHHG maps half to two thirds turn by less, and without
+#: demotion the tilt zones grew over one block after another until bands took over.) Junctions
+#: and input points are never demoted; the paper variant demotes at any turn.
 DEMOTABLE_TURN = 60.0
 
 #: A chord's midpoint lies on the curve. Where it moved there from the chord's middle by more

@@ -73,10 +73,11 @@ SIZES = {"skye_f": (80, 160, 320), "hispaniola_h": (80, 160, 320), "saimaa_h": (
 
 
 #: The maps and sizes meshed with the tilt variant too (issue 16 item 6): Skye's every vertex
-#: turns by more than 30°, two thirds of its kept corners by less than 60° at the cell's scale
-#: (kinks its zone borders demote, ``tolerances.DEMOTABLE_TURN``). By bands before session 22:
-#: 565,754 quads at extent / 80, boundary 0.008 of the size. One size: each tilt map takes
-#: 36-65 s (at / 160: 36,232 quads in zones, 43 % of the shore refined, 29.5°-141.0°).
+#: turns by more than 30°, two thirds of its kept corners (at / 160) by less than 60° at the
+#: cell's scale (kinks its zone borders demote, ``tolerances.DEMOTABLE_TURN``). By bands before
+#: session 22: 565,754 quads at extent / 80, boundary 0.008 of the size. One size: each tilt
+#: map takes 36-65 s (at / 160: 36,232 quads in zones, 43 % of the shore refined,
+#: 29.5°-141.0°).
 TILT_SIZES = {"skye_f": (80,)}
 
 
