@@ -204,9 +204,10 @@ def _bands_where_zones_miss(job: MeshJob, zoned: Refined, misses, first, failure
     if left.ok:
         return zoned
     was = misses_of(job, zoned.mesh, left)
-    # Bands as far as they are tried for misses alone (a shoreline's bands: 565,754 quads).
+    # Bands as far as they are tried for misses alone (a shoreline's bands: 565,754 quads);
+    # the strays are some of the severe misses, so they are looked for only among those.
     limit = job.settings.max_elements
-    if not strays(job, zoned.mesh):
+    if not (was.severe and strays(job, zoned.mesh)):
         limit = min(limit, tol.MAX_SOFT_QUADS)
     capped = replace(job, settings=replace(job.settings, max_elements=limit))
     try:
